@@ -1,0 +1,202 @@
+"""The one jit-compiled entry point: integrate a Lagrangian system with diffrax."""
+
+from __future__ import annotations
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+from . import _status
+from ._custom_types import Args, Array, Float, Int, Scalar, ScalarLike
+from ._system import AbstractLagrangianSystem, IntegratedLagrangian, State, _cholesky_solve
+
+
+class Solution(eqx.Module):
+    """What :func:`simulate` returns (one run, or a batch of runs under ``jax.vmap``).
+
+    **Fields:**
+
+    - `ts`: save times, shape ``(T,)``.
+    - `state`: :class:`State` with arrays of shape ``(T, n)``; entries after the run stopped
+      (``ts > t_final``, only on a failed run) are NaN, never stale values.
+    - `accelerations`: ``ẍ`` at the save times, shape ``(T, n)`` (``None`` if not requested).
+    - `status`: integer code, ``0`` on success; see :attr:`messages`.
+    - `t_final`: the time at which the run stopped (``t1`` on success).
+    - `num_steps`: accepted + rejected solver steps.
+    - `messages`: status messages indexed by code.
+    """
+
+    ts: Float[Array, "... T"]
+    state: State
+    accelerations: Float[Array, "... T n"] | None
+    status: Int[Array, "..."]
+    t_final: Float[Array, "..."]
+    num_steps: Int[Array, "..."]
+    messages: tuple[str, ...] = eqx.field(static=True)
+
+    @property
+    def ok(self):
+        """``True`` where the run reached ``t1`` without failure."""
+        return self.status == _status.SUCCESS
+
+    @property
+    def valid(self):
+        """Mask of the save times that the run reached."""
+        return self.ts <= self.t_final[..., None]
+
+    def message(self) -> str | list:
+        """Human-readable status (a nested list for a batch)."""
+        codes = jax.device_get(self.status)
+        if jnp.ndim(codes) == 0:
+            return self.messages[int(codes)]
+        return jax.tree_util.tree_map(lambda c: self.messages[int(c)], codes.tolist())
+
+
+def _events(system: AbstractLagrangianSystem, formulation: str) -> diffrax.Event:
+    """Boolean events that stop a run when it leaves the domain where the model is valid."""
+
+    # At the momentum level the velocity solve already factors M; otherwise factor it here.
+    factors_mass = isinstance(system, IntegratedLagrangian) and formulation == "momentum"
+
+    def mass_failed(t, y, args, **kwargs):
+        state, ok = system.from_ode(t, y, args, formulation)
+        if not factors_mass:
+            _, ok = _cholesky_solve(system.mass_matrix(t, state, args),
+                                    jnp.zeros(system.n_dof, state.x.dtype), system.pivot_tol)
+        return ~ok
+
+    def nonfinite(t, y, args, **kwargs):
+        leaves = jax.tree_util.tree_leaves(y)
+        return ~jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf)) for leaf in leaves]))
+
+    def constraint(g):
+        def cond(t, y, args, **kwargs):
+            state, _ = system.from_ode(t, y, args, formulation)
+            return ~(g(t, state, args) > 0)
+
+        return cond
+
+    conds = (mass_failed, nonfinite) + tuple(constraint(g) for _, g in system.constraints)
+    return diffrax.Event(conds)
+
+
+def _status_code(sol: diffrax.Solution, n_events: int) -> Int[Array, ""]:
+    codes = jnp.array([_status.MASS_MATRIX, _status.NONFINITE]
+                      + [_status.FIRST_CONSTRAINT + i for i in range(n_events - 2)])
+    mask = jnp.stack(sol.event_mask)
+    event_code = codes[jnp.argmax(mask)]
+    return jnp.where(
+        sol.result == diffrax.RESULTS.successful, _status.SUCCESS,
+        jnp.where(sol.result == diffrax.RESULTS.event_occurred, event_code,
+                  jnp.where(sol.result == diffrax.RESULTS.max_steps_reached, _status.MAX_STEPS,
+                            _status.SOLVER_FAILED)))
+
+
+@eqx.filter_jit
+def _simulate(system, state0, args, t0, t1, ts, dt0, rtol, atol, *, solver, max_steps, adjoint,
+              stepsize_controller, formulation, with_accelerations):
+    y0 = system.to_ode(t0, state0, args, formulation)
+
+    def vector_field(t, y, args):
+        return system.ode_rhs(t, y, args, formulation)[0]
+
+    controller = stepsize_controller
+    if controller is None:
+        controller = diffrax.PIDController(rtol=rtol, atol=atol)
+    event = _events(system, formulation)
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(vector_field), solver, t0=t0, t1=t1, dt0=dt0, y0=y0, args=args,
+        saveat=diffrax.SaveAt(ts=ts, t1=True), stepsize_controller=controller,
+        adjoint=adjoint, max_steps=max_steps, event=event, throw=False)
+    # SaveAt(t1=True) writes the end of the run right after the last reached save time (the
+    # slots after it hold inf), so the end time is the largest finite save time.
+    t_final = jnp.max(jnp.where(jnp.isfinite(sol.ts), sol.ts, -jnp.inf))
+    valid = ts <= t_final
+    ys = jax.tree_util.tree_map(lambda a: a[:-1], sol.ys)
+    states, _ = jax.vmap(lambda t, y: system.from_ode(t, y, args, formulation))(ts, ys)
+    # Entries past the end of a failed run are missing, not zero: NaN, with `valid` to mask them.
+    states = jax.tree_util.tree_map(
+        lambda a: jnp.where(valid.reshape((-1,) + (1,) * (a.ndim - 1)), a, jnp.nan), states)
+    acc = None
+    if with_accelerations:
+        acc = jax.vmap(lambda t, s: system.accelerations(t, s, args))(ts, states)
+    return Solution(ts=ts, state=states, accelerations=acc,
+                    status=_status_code(sol, 2 + len(system.constraints)), t_final=t_final,
+                    num_steps=sol.stats["num_steps"], messages=system.status_messages)
+
+
+def simulate(
+    system: AbstractLagrangianSystem,
+    state0: State,
+    args: Args = None,
+    *,
+    t1: ScalarLike,
+    t0: ScalarLike = 0.0,
+    ts: Float[Array, " T"] | None = None,
+    solver: diffrax.AbstractSolver | None = None,
+    rtol: ScalarLike = 1e-8,
+    atol: ScalarLike = 1e-10,
+    dt0: ScalarLike | None = None,
+    max_steps: int = 100_000,
+    adjoint: diffrax.AbstractAdjoint | None = None,
+    stepsize_controller: diffrax.AbstractStepSizeController | None = None,
+    formulation: str = "momentum",
+    accelerations: bool = True,
+) -> Solution:
+    """Integrate the equations of motion of ``system`` from ``state0`` (jit-compiled).
+
+    **Arguments:**
+
+    - `system`: an :class:`IntegratedLagrangian` or :class:`ClassicalLagrangian`.
+    - `state0`: initial :class:`State` (see ``system.initial_state``).
+    - `args`: any PyTree passed to the user's functions (parameters, road, ...).
+    - `t1`, `t0`: end and start time.
+    - `ts`: save times (default ``[t0, t1]``). Times, tolerances and `args` are traced, so
+      changing their values does not recompile.
+    - `solver`: any diffrax ODE solver (default ``Tsit5()``).
+    - `rtol`, `atol`: tolerances of the default ``PIDController``.
+    - `dt0`: initial step (``None``: chosen by diffrax; required for a constant step size).
+    - `max_steps`: step limit; reaching it gives status ``MAX_STEPS``, not an exception.
+    - `adjoint`: diffrax adjoint (default ``RecursiveCheckpointAdjoint``; use
+      ``diffrax.ForwardMode()`` for ``jax.jacfwd``).
+    - `stepsize_controller`: overrides the ``PIDController`` built from `rtol`/`atol`.
+    - `formulation`: integrated method only: ``"momentum"`` (default; ``Π̇ = Q``, second
+      derivatives of L̄ only) or ``"force"`` (eq 58 as printed).
+    - `accelerations`: also return ``ẍ`` at the save times.
+
+    **Returns:**
+
+    A :class:`Solution`. A run never raises on a numerical failure: a singular mass matrix, a
+    violated constraint, a non-finite state or the step limit stop it with a status code
+    (per member under ``jax.vmap``), and its save times after the stop hold NaN.
+    """
+    if not isinstance(system, AbstractLagrangianSystem):
+        raise ValueError(f"system must be an IntegratedLagrangian or ClassicalLagrangian "
+                         f"(got {type(system).__name__})")
+    if formulation not in ("momentum", "force"):
+        raise ValueError(f"formulation must be 'momentum' or 'force' (got {formulation!r})")
+    if not (isinstance(max_steps, int) and max_steps >= 1):
+        raise ValueError(f"max_steps must be an integer >= 1 (got {max_steps!r})")
+    system._check_state(state0)
+    t0 = jnp.asarray(t0, dtype=float)
+    t1 = jnp.asarray(t1, dtype=float)
+    if not isinstance(t0, jax.core.Tracer) and not isinstance(t1, jax.core.Tracer):
+        if not bool(jnp.all(t1 > t0)):
+            raise ValueError(f"t1 must be greater than t0 (got t0={t0}, t1={t1})")
+    for name, tol in (("rtol", rtol), ("atol", atol)):
+        if not isinstance(tol, jax.core.Tracer) and not bool(jnp.all(jnp.asarray(tol) > 0)):
+            raise ValueError(f"{name} must be > 0 (got {tol})")
+    ts = jnp.stack([t0, t1]) if ts is None else jnp.asarray(ts, dtype=float)
+    if ts.ndim != 1:
+        raise ValueError(f"ts must be one-dimensional (got shape {ts.shape})")
+    solver = diffrax.Tsit5() if solver is None else solver
+    adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
+    if dt0 is not None:
+        dt0 = jnp.asarray(dt0, dtype=float)
+    elif isinstance(stepsize_controller, diffrax.ConstantStepSize):
+        raise ValueError("dt0 must be given with a constant step size")
+    return _simulate(system, state0, args, t0, t1, ts, dt0, jnp.asarray(rtol, float),
+                     jnp.asarray(atol, float), solver=solver, max_steps=max_steps,
+                     adjoint=adjoint, stepsize_controller=stepsize_controller,
+                     formulation=formulation, with_accelerations=accelerations)
