@@ -6,9 +6,10 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from . import _status
-from ._custom_types import Args, Array, Float, Int, Scalar, ScalarLike
+from ._custom_types import Args, Array, Float, Int, ScalarLike
 from ._system import AbstractLagrangianSystem, IntegratedLagrangian, State, _cholesky_solve
 
 
@@ -30,9 +31,9 @@ class Solution(eqx.Module):
     ts: Float[Array, "... T"]
     state: State
     accelerations: Float[Array, "... T n"] | None
-    status: Int[Array, "..."]
-    t_final: Float[Array, "..."]
-    num_steps: Int[Array, "..."]
+    status: Int[Array, "*batch"]
+    t_final: Float[Array, "*batch"]
+    num_steps: Int[Array, "*batch"]
     messages: tuple[str, ...] = eqx.field(static=True)
 
     @property
@@ -113,14 +114,19 @@ def _simulate(system, state0, args, t0, t1, ts, dt0, rtol, atol, *, solver, max_
     # slots after it hold inf), so the end time is the largest finite save time.
     t_final = jnp.max(jnp.where(jnp.isfinite(sol.ts), sol.ts, -jnp.inf))
     valid = ts <= t_final
-    ys = jax.tree_util.tree_map(lambda a: a[:-1], sol.ys)
+    def mask(a, fill):
+        return jnp.where(valid.reshape((-1,) + (1,) * (a.ndim - 1)), a, fill)
+
+    # Slots past the end of a failed run hold inf. They are replaced by the initial state before
+    # any further arithmetic, so that no inf/NaN enters the backward pass (a NaN primal in the
+    # unselected branch of a `where` would poison the gradient), and set to NaN at the very end:
+    # missing, not zero, with `valid` to mask them.
+    ys = jax.tree_util.tree_map(lambda a, a0: mask(a[:-1], a0), sol.ys, y0)
     states, _ = jax.vmap(lambda t, y: system.from_ode(t, y, args, formulation))(ts, ys)
-    # Entries past the end of a failed run are missing, not zero: NaN, with `valid` to mask them.
-    states = jax.tree_util.tree_map(
-        lambda a: jnp.where(valid.reshape((-1,) + (1,) * (a.ndim - 1)), a, jnp.nan), states)
     acc = None
     if with_accelerations:
-        acc = jax.vmap(lambda t, s: system.accelerations(t, s, args))(ts, states)
+        acc = mask(jax.vmap(lambda t, s: system.accelerations(t, s, args))(ts, states), jnp.nan)
+    states = jax.tree_util.tree_map(lambda a: mask(a, jnp.nan), states)
     return Solution(ts=ts, state=states, accelerations=acc,
                     status=_status_code(sol, 2 + len(system.constraints)), t_final=t_final,
                     num_steps=sol.stats["num_steps"], messages=system.status_messages)
@@ -143,6 +149,7 @@ def simulate(
     stepsize_controller: diffrax.AbstractStepSizeController | None = None,
     formulation: str = "momentum",
     accelerations: bool = True,
+    steps: int | None = None,
 ) -> Solution:
     """Integrate the equations of motion of ``system`` from ``state0`` (jit-compiled).
 
@@ -164,6 +171,12 @@ def simulate(
     - `formulation`: integrated method only: ``"momentum"`` (default; ``Π̇ = Q``, second
       derivatives of L̄ only) or ``"force"`` (eq 58 as printed).
     - `accelerations`: also return ``ẍ`` at the save times.
+    - `steps`: if given, take exactly this many equal steps from `t0` to `t1`
+      (``diffrax.StepTo`` on ``linspace(t0, t1, steps + 1)``) instead of adaptive steps.
+      Prefer it to ``ConstantStepSize``: with diffrax 0.7.2 we measured reverse-mode gradients
+      through ``ConstantStepSize(dt0=1e-3)`` over ``[0, 1]`` saved at ``linspace(0, 1, 101)``
+      that were 0.9 % off the finite difference, while ``StepTo`` on the same grid agreed to
+      2e-10 (``tests/test_engine.py::test_fixed_steps_gradient``).
 
     **Returns:**
 
@@ -179,17 +192,26 @@ def simulate(
     if not (isinstance(max_steps, int) and max_steps >= 1):
         raise ValueError(f"max_steps must be an integer >= 1 (got {max_steps!r})")
     system._check_state(state0)
+    # Checks on concrete values only (numpy, so that they also run inside a user's jit trace).
+    concrete = not any(isinstance(a, jax.core.Tracer) for a in (t0, t1))
+    if concrete and not np.all(np.asarray(t1) > np.asarray(t0)):
+        raise ValueError(f"t1 must be greater than t0 (got t0={t0}, t1={t1})")
+    for name, tol in (("rtol", rtol), ("atol", atol)):
+        if not isinstance(tol, jax.core.Tracer) and not np.all(np.asarray(tol) > 0):
+            raise ValueError(f"{name} must be > 0 (got {tol})")
     t0 = jnp.asarray(t0, dtype=float)
     t1 = jnp.asarray(t1, dtype=float)
-    if not isinstance(t0, jax.core.Tracer) and not isinstance(t1, jax.core.Tracer):
-        if not bool(jnp.all(t1 > t0)):
-            raise ValueError(f"t1 must be greater than t0 (got t0={t0}, t1={t1})")
-    for name, tol in (("rtol", rtol), ("atol", atol)):
-        if not isinstance(tol, jax.core.Tracer) and not bool(jnp.all(jnp.asarray(tol) > 0)):
-            raise ValueError(f"{name} must be > 0 (got {tol})")
     ts = jnp.stack([t0, t1]) if ts is None else jnp.asarray(ts, dtype=float)
     if ts.ndim != 1:
         raise ValueError(f"ts must be one-dimensional (got shape {ts.shape})")
+    if steps is not None:
+        if not (isinstance(steps, int) and steps >= 1):
+            raise ValueError(f"steps must be an integer >= 1 (got {steps!r})")
+        if stepsize_controller is not None:
+            raise ValueError("give either steps or stepsize_controller, not both")
+        stepsize_controller = diffrax.StepTo(ts=jnp.linspace(t0, t1, steps + 1))
+        dt0 = None
+        max_steps = max(max_steps, steps + 1)
     solver = diffrax.Tsit5() if solver is None else solver
     adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
     if dt0 is not None:
