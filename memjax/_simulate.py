@@ -10,7 +10,7 @@ import numpy as np
 
 from . import _status
 from ._custom_types import Args, Array, Float, Int, ScalarLike
-from ._system import AbstractLagrangianSystem, IntegratedLagrangian, State, _cholesky_solve
+from ._system import AbstractLagrangianSystem, IntegratedLagrangian, State
 
 
 class Solution(eqx.Module):
@@ -63,8 +63,8 @@ def _events(system: AbstractLagrangianSystem, formulation: str) -> diffrax.Event
     def mass_failed(t, y, args, **kwargs):
         state, ok = system.from_ode(t, y, args, formulation)
         if not factors_mass:
-            _, ok = _cholesky_solve(system.mass_matrix(t, state, args),
-                                    jnp.zeros(system.n_dof, state.x.dtype), system.pivot_tol)
+            _, ok = system._solve(system.mass_matrix(t, state, args),
+                                  jnp.zeros(system.n_dof, state.x.dtype))
         return ~ok
 
     def nonfinite(t, y, args, **kwargs):

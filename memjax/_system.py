@@ -25,9 +25,16 @@ from collections.abc import Callable, Mapping
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ._custom_types import Args, Array, Float, Scalar, ScalarFunction
 from ._status import status_messages
+from ._structure import (
+    MassStructure,
+    compressed_mass,
+    detect_structure,
+    structured_cholesky_solve,
+)
 
 #: Relative pivot size below which a Cholesky factor counts as singular. The shimmy model's
 #: mass matrices span about 6 decades (kg·m² of a wheel to the ~20 kg mem-inerter), so a bound
@@ -62,6 +69,7 @@ def euler_lagrange_parts(
     q: Float[Array, " n"],
     qdot: Float[Array, " n"],
     args: Args,
+    structure: MassStructure | None = None,
 ) -> tuple[Float[Array, "n n"], Float[Array, " n"]]:
     """Mass matrix and remainder of the Euler-Lagrange expression (paper eqs 18, 22, 48).
 
@@ -70,6 +78,8 @@ def euler_lagrange_parts(
     - `ell`: ``ℓ(t, q, q̇, args) -> scalar``.
     - `diss`: ``d(t, q, q̇, args) -> scalar`` or ``None``.
     - `t`, `q`, `qdot`, `args`: the point of evaluation.
+    - `structure`: optional :class:`MassStructure`; then ``M`` takes one jvp per colour of its
+      sparsity pattern instead of one per coordinate.
 
     **Returns:**
 
@@ -83,10 +93,17 @@ def euler_lagrange_parts(
         return jax.grad(ell, argnums=(1, 2))(t_, q_, qdot_, args)
 
     # One batched forward-over-reverse pass gives the explicit time derivative of the momentum
-    # along (1, q̇, 0) and the n columns of M along (0, 0, e_j): n + 1 jvps of a single gradient.
-    dt_tan = jnp.concatenate([jnp.ones((1,), q.dtype), jnp.zeros((n,), q.dtype)])
-    dq_tan = jnp.concatenate([qdot[None, :], jnp.zeros((n, n), q.dtype)])
-    dqd_tan = jnp.concatenate([jnp.zeros((1, n), q.dtype), jnp.eye(n, dtype=q.dtype)])
+    # along (1, q̇, 0) and the columns of M along (0, 0, e_j): n + 1 jvps of a single gradient,
+    # or 1 + (number of colours) with a known sparsity structure.
+    if structure is None:
+        seeds = jnp.eye(n, dtype=q.dtype)
+    else:
+        seeds = jnp.asarray(np.array([[1.0 if j in group else 0.0 for j in range(n)]
+                                      for group in structure.colours]), q.dtype)
+    m = seeds.shape[0]
+    dt_tan = jnp.concatenate([jnp.ones((1,), q.dtype), jnp.zeros((m,), q.dtype)])
+    dq_tan = jnp.concatenate([qdot[None, :], jnp.zeros((m, n), q.dtype)])
+    dqd_tan = jnp.concatenate([jnp.zeros((1, n), q.dtype), seeds])
 
     def directional(tt, tq, tqd):
         (gq, p), (_, dp) = jax.jvp(grads, (t, q, qdot), (tt, tq, tqd))
@@ -95,7 +112,10 @@ def euler_lagrange_parts(
     gq, _, dps = jax.vmap(directional)(dt_tan, dq_tan, dqd_tan)
     gq = gq[0]
     h = dps[0] - gq
-    mass = dps[1:].T  # column j = ∂p/∂q̇_j; symmetric for a smooth ℓ
+    if structure is None:
+        mass = dps[1:].T  # column j = ∂p/∂q̇_j; symmetric for a smooth ℓ
+    else:
+        mass = compressed_mass(structure, lambda _: dps[1:], q.dtype)
     if diss is not None:
         h = h + jax.grad(diss, argnums=2)(t, q, qdot, args)
     return mass, h
@@ -131,6 +151,8 @@ class AbstractLagrangianSystem(eqx.Module):
       status naming the constraint as soon as ``g <= 0`` (e.g. a mem-inerter stroke margin).
     - `names`: optional names of the coordinates (for labelled output).
     - `pivot_tol`: see :data:`DEFAULT_PIVOT_TOL`.
+    - `mass_structure`: optional sparsity structure of the mass matrix (see
+      :meth:`with_mass_structure`); results are the same with or without it, only faster.
     """
 
     lagrangian: ScalarFunction = eqx.field(static=True)
@@ -143,6 +165,7 @@ class AbstractLagrangianSystem(eqx.Module):
         default=(), static=True, converter=lambda c: as_constraints(c))
     names: tuple[str, ...] | None = eqx.field(default=None, static=True)
     pivot_tol: float = eqx.field(default=DEFAULT_PIVOT_TOL, static=True)
+    mass_structure: MassStructure | None = eqx.field(default=None, static=True)
 
     def __check_init__(self):
         if not callable(self.lagrangian):
@@ -158,6 +181,37 @@ class AbstractLagrangianSystem(eqx.Module):
             raise ValueError(f"names must have n_dof={self.n_dof} entries (got {len(self.names)})")
         if not 0.0 <= self.pivot_tol < 1.0:
             raise ValueError(f"pivot_tol must satisfy 0 <= pivot_tol < 1 (got {self.pivot_tol})")
+
+    def _solve(self, mass, rhs):
+        if self.mass_structure is None:
+            return _cholesky_solve(mass, rhs, self.pivot_tol)
+        return structured_cholesky_solve(self.mass_structure, mass, rhs, self.pivot_tol)
+
+    def _el_parts(self, t, q, qdot, args):
+        return euler_lagrange_parts(self.lagrangian, self.dissipation, t, q, qdot, args,
+                                    self.mass_structure)
+
+    def with_mass_structure(self, args: Args = None, *, seed: int = 0, samples: int = 3,
+                            scale: float = 1e-2):
+        """The same system, with the sparsity structure of its mass matrix detected once.
+
+        The pattern is found numerically at `samples` random states (normal with standard
+        deviation `scale`, chosen small so that the states stay inside a model's physical range,
+        e.g. a mem-inerter's usable stroke) with the given `args`, outside any trace. Use it for
+        speed in sweeps; the equations are unchanged (tested).
+        """
+        import dataclasses
+
+        rng = np.random.default_rng(seed)
+        n = self.n_dof
+
+        def mass_at(sample):
+            t, q, qdot = sample
+            return euler_lagrange_parts(self.lagrangian, self.dissipation, t, q, qdot, args)[0]
+
+        draws = [(jnp.asarray(rng.uniform(0, 1)), jnp.asarray(rng.normal(0, scale, n)),
+                  jnp.asarray(rng.normal(0, scale, n))) for _ in range(samples)]
+        return dataclasses.replace(self, mass_structure=detect_structure(mass_at, draws))
 
     @property
     def status_messages(self) -> tuple[str, ...]:
@@ -208,14 +262,12 @@ class ClassicalLagrangian(AbstractLagrangianSystem):
     """
 
     def mass_matrix(self, t, state: State, args: Args = None):
-        return euler_lagrange_parts(self.lagrangian, self.dissipation, t, state.x, state.v,
-                                    args)[0]
+        return self._el_parts(t, state.x, state.v, args)[0]
 
     def _accelerations_ok(self, t, state: State, args):
-        mass, h = euler_lagrange_parts(self.lagrangian, self.dissipation, t, state.x, state.v,
-                                       args)
+        mass, h = self._el_parts(t, state.x, state.v, args)
         q = self.generalized_forces(t, state, args)
-        return _cholesky_solve(mass, q - h, self.pivot_tol)
+        return self._solve(mass, q - h)
 
     def accelerations(self, t, state: State, args: Args = None) -> Float[Array, " n"]:
         """Generalised accelerations ``ẍ`` solving ``M ẍ = Q − h`` (eq 22)."""
@@ -254,7 +306,7 @@ class IntegratedLagrangian(AbstractLagrangianSystem):
         return jnp.zeros_like(x0) if zeta0 is None else jnp.asarray(zeta0, float)
 
     def _parts(self, t, zeta, x, args):
-        return euler_lagrange_parts(self.lagrangian, self.dissipation, t, zeta, x, args)
+        return self._el_parts(t, zeta, x, args)
 
     def mass_matrix(self, t, state: State, args: Args = None):
         return self._parts(t, state.zeta, state.x, args)[0]
@@ -274,7 +326,7 @@ class IntegratedLagrangian(AbstractLagrangianSystem):
             residual, (t, state.zeta, state.x, state.v),
             (jnp.ones_like(t), state.x, state.v, jnp.zeros_like(state.v)))
         q = self.generalized_forces(t, state, args)
-        return _cholesky_solve(mass, q - rdot, self.pivot_tol)
+        return self._solve(mass, q - rdot)
 
     def accelerations(self, t, state: State, args: Args = None) -> Float[Array, " n"]:
         """Generalised accelerations ``ẍ`` of the force-level equations (58)."""
@@ -292,7 +344,7 @@ class IntegratedLagrangian(AbstractLagrangianSystem):
         zeta, x, third, aux = y
         if formulation == "momentum":
             mass, h = self._parts(t, zeta, x, args)
-            v, ok = _cholesky_solve(mass, third - h, self.pivot_tol)
+            v, ok = self._solve(mass, third - h)
         else:
             v, ok = third, jnp.asarray(True)
         return State(x=x, v=v, aux=aux, zeta=zeta), ok

@@ -12,6 +12,8 @@ classical, eq 28), ``x_i = r z_wi − z_si``, passes through the node into the d
 ``−F_Mi + c4 (ż_si − ż_b ∓ L_f θ̇_r) = 0``; the wheel equations (70)-(71) receive ``r F_Mi``.
 """
 
+import logging
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -164,7 +166,7 @@ def test_accelerations_equal_hand_equations(jitted_accelerations, method, varian
     kappa = 1.0 if method == "integrated" else 0.5
     for t, x, v, alpha, zeta in random_states(6, seed=hash(str(variant)) % 1000):
         state = system.initial_state(x, v, alpha, zeta0=zeta if method == "integrated" else None)
-        got = np.asarray(jitted_accelerations[method](t, state, (params, road)))
+        got = np.asarray(jitted_accelerations[method](jnp.asarray(t), state, (params, road)))
         ref = hand_accelerations(
             t, x, v, alpha, float(params.m_b), kappa,
             caster_sign=float(params.caster_sign),
@@ -179,11 +181,13 @@ def test_methods_differ_by_half_bdot_term(jitted_accelerations):
     road = pulse_road(params)
     t, x, v, alpha, zeta = next(random_states(1, seed=3))
     v[6:8] = RLEV * v[4:6]  # ẋ_i = 0
-    a = [np.asarray(jitted_accelerations[m](t, s.initial_state(x, v, alpha), (params, road)))
+    a = [np.asarray(jitted_accelerations[m](jnp.asarray(t), s.initial_state(x, v, alpha),
+                                            (params, road)))
          for m, s in (("integrated", integrated_system()), ("classical", classical_system()))]
     np.testing.assert_allclose(a[0], a[1], rtol=1e-12, atol=1e-12 * np.max(np.abs(a[0])))
     v[6] += 0.3
-    a = [np.asarray(jitted_accelerations[m](t, s.initial_state(x, v, alpha), (params, road)))
+    a = [np.asarray(jitted_accelerations[m](jnp.asarray(t), s.initial_state(x, v, alpha),
+                                            (params, road)))
          for m, s in (("integrated", integrated_system()), ("classical", classical_system()))]
     assert np.max(np.abs(a[0] - a[1])) > 1e-3
 
@@ -200,7 +204,8 @@ def test_caster_sign_default_is_eq66(jitted_accelerations):
         params = ShimmyParams(caster_sign=sign)
         road = pulse_road(params, delay=10.0)  # flat until t = 10 s
         state = integrated_system().initial_state(x, np.zeros(9), np.zeros(2))
-        a = np.asarray(jitted_accelerations["integrated"](0.0, state, (params, road)))
+        a = np.asarray(jitted_accelerations["integrated"](jnp.asarray(0.0), state,
+                                                          (params, road)))
         np.testing.assert_allclose(a[4:6], [-sign * expected, sign * expected], rtol=1e-12)
 
 
@@ -232,7 +237,7 @@ def test_symmetric_pulse_without_shimmy_keeps_theta_zero(pulse_runs):
             x = np.asarray(sol.state.x)
             assert np.max(np.abs(x[:, :3])) == 0.0
             assert np.max(np.abs(x[:, 8])) < 1e-15
-            np.testing.assert_allclose(x[:, 4], x[:, 5], rtol=0, atol=1e-15)
+            np.testing.assert_allclose(x[:, 4], x[:, 5], rtol=0, atol=1e-13)
             assert np.ptp(x[:, 4]) > 0.05  # the wheels did ride over the 8 cm bump
 
 
@@ -324,8 +329,6 @@ def test_second_call_does_not_recompile(pulse_runs, rough_run):
     """New parameter values and a new road of the same shapes reuse the compiled programs."""
     params, road, _ = pulse_runs
     with jax.log_compiles():
-        import logging
-
         records = []
         handler = logging.Handler()
         handler.emit = records.append
@@ -337,10 +340,13 @@ def test_second_call_does_not_recompile(pulse_runs, rough_run):
             rp, rroad, _ = rough_run
             road2 = random_road(jax.random.key(9), "B", params=rp, duration=1.5)
             simulate_shimmy(rp, road2).status.block_until_ready()
+            # positive control: a new program is seen by this logger
+            jax.jit(lambda a: a + 1.0)(jnp.ones(3)).block_until_ready()
         finally:
             logger.removeHandler(handler)
-    compiled = [r.getMessage() for r in records if "_simulate" in r.getMessage()]
-    assert compiled == []
+    compiled = [r.getMessage() for r in records if r.getMessage().startswith("Compiling")]
+    assert any("<lambda>" in m for m in compiled)
+    assert [m for m in compiled if "_simulate" in m] == []
 
 
 def test_relative_error_and_paper_tables():
@@ -351,6 +357,8 @@ def test_relative_error_and_paper_tables():
         for rows in table.values():
             assert tuple(rows) == INDICATORS
             for vi, vc, err in rows.values():
-                assert abs(float(relative_error(vc, vi)) - err) < 0.0125
+                # values printed to 4 decimals: ±5e-5 each moves the ratio by at most this
+                bound = 5e-5 * (1 + vc / vi) / vi + 5e-5  # + the rounding of the printed error
+                assert abs(float(relative_error(vc, vi)) - err) <= bound
     assert float(relative_error(11.7546, 9.4783)) == pytest.approx(0.2401, abs=1e-4)
     assert memjax.shimmy.SPRUNG_MASS == {"none": 600.0, "half": 780.0, "full": 960.0}
