@@ -11,8 +11,15 @@ import pytest
 from scipy import integrate, signal
 
 import memjax  # noqa: F401  (enables float64)
-from memjax.shimmy import ISO8608_GQ, PulseRoad, ShimmyParams, iso8608_psd, pulse_road
-from memjax.shimmy import random_road, stationary_variance
+from memjax.shimmy import (
+    ISO8608_GQ,
+    PulseRoad,
+    ShimmyParams,
+    iso8608_psd,
+    pulse_road,
+    random_road,
+    stationary_variance,
+)
 
 
 def test_iso_classes():

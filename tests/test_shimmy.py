@@ -362,3 +362,39 @@ def test_relative_error_and_paper_tables():
                 assert abs(float(relative_error(vc, vi)) - err) <= bound
     assert float(relative_error(11.7546, 9.4783)) == pytest.approx(0.2401, abs=1e-4)
     assert memjax.shimmy.SPRUNG_MASS == {"none": 600.0, "half": 780.0, "full": 960.0}
+
+
+def test_input_checks():
+    """Mismatched speeds and a horizon off the road grid are refused before any compilation."""
+    params = ShimmyParams(v=20.0)
+    with pytest.raises(ValueError, match="params.v"):
+        simulate_shimmy(params, pulse_road(ShimmyParams()))
+    road = random_road(jax.random.key(0), "B", params=params, duration=0.1)
+    with pytest.raises(ValueError, match="multiple of road.dt"):
+        simulate_shimmy(params, road, t1=0.0995)
+    with pytest.raises(ValueError, match="road duration"):
+        simulate_shimmy(params, road, t1=0.2)
+    with pytest.raises(ValueError, match="method"):
+        simulate_shimmy(params, road, method="newton")
+
+
+@pytest.mark.slow
+def test_gradient_through_a_run():
+    """d RMS(SWS_L)/d k4 over a 0.5 s pulse run on fixed steps (diffrax.StepTo) equals a
+    central finite difference to 1e-6 relative (the FD's truncation error at h = 1 N/m is
+    ~1e-9, its rounding ~1e-10)."""
+    import diffrax
+
+    ts = jnp.linspace(0.0, 0.5, 251)
+    controller = diffrax.StepTo(ts=jnp.linspace(0.0, 0.5, 1001))
+
+    def objective(k4):
+        params = ShimmyParams(k4=k4)
+        sol = simulate_shimmy(params, pulse_road(ShimmyParams()), t1=0.5, ts=ts,
+                              stepsize_controller=controller)
+        return indicator_values(sol, params, pulse_road(ShimmyParams()), "rms")["SWS_L"]
+
+    g = float(jax.grad(objective)(22e3))
+    h = 1.0
+    fd = (float(objective(22e3 + h)) - float(objective(22e3 - h))) / (2 * h)
+    np.testing.assert_allclose(g, fd, rtol=1e-6)

@@ -6,11 +6,17 @@ import numpy as np
 import pytest
 
 import memjax  # noqa: F401  (enables float64)
-from memjax.shimmy import MagicFormula, ShimmyParams, smooth_positive_part, static_front_load
-from memjax.shimmy import vertical_loads
+from memjax.shimmy import (
+    MagicFormula,
+    ShimmyParams,
+    smooth_positive_part,
+    static_front_load,
+    vertical_loads,
+)
 
 # Table 2, written out again so that the test does not trust the library's defaults.
-PC1, PD1, PD2, PE1, PE2, PBCD1, PBCD2, PBCD3 = 1.65, -34.0, 1250.0, -0.021, 0.7739, 3036.0, 12.8, 0.005
+PC1, PD1, PD2, PE1, PE2 = 1.65, -34.0, 1250.0, -0.021, 0.7739
+PBCD1, PBCD2, PBCD3 = 3036.0, 12.8, 0.005
 
 
 def pac89(alpha_deg, fz_kn, camber=0.0):

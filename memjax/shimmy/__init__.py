@@ -6,6 +6,15 @@ Parameters (:class:`ShimmyParams`, Tables 1-3), tire (:class:`MagicFormula`, eqs
 indicators of Section 6.3 and the paper's Tables 4-5 (:data:`TABLE4`, :data:`TABLE5`).
 """
 
+from ._indicators import INDICATORS as INDICATORS
+from ._indicators import compare as compare
+from ._indicators import indicator_values as indicator_values
+from ._indicators import liftoff_fraction as liftoff_fraction
+from ._indicators import peak_stroke as peak_stroke
+from ._indicators import ptp as ptp
+from ._indicators import relative_error as relative_error
+from ._indicators import rms as rms
+from ._indicators import time_series as time_series
 from ._model import COORDINATES as COORDINATES
 from ._model import STROKE_CONSTRAINTS as STROKE_CONSTRAINTS
 from ._model import classical_system as classical_system
@@ -17,6 +26,9 @@ from ._model import spring_deflections as spring_deflections
 from ._model import strokes as strokes
 from ._model import system_for as system_for
 from ._model import tire_loads as tire_loads
+from ._paper import TABLE4 as TABLE4
+from ._paper import TABLE5 as TABLE5
+from ._paper import TABLE5_CASES as TABLE5_CASES
 from ._params import LOAD_FRACTION as LOAD_FRACTION
 from ._params import SPRUNG_MASS as SPRUNG_MASS
 from ._params import ShimmyParams as ShimmyParams
@@ -32,12 +44,3 @@ from ._tire import MagicFormula as MagicFormula
 from ._tire import smooth_positive_part as smooth_positive_part
 from ._tire import static_front_load as static_front_load
 from ._tire import vertical_loads as vertical_loads
-from ._indicators import INDICATORS as INDICATORS
-from ._indicators import compare as compare
-from ._indicators import indicator_values as indicator_values
-from ._indicators import liftoff_fraction as liftoff_fraction
-from ._indicators import peak_stroke as peak_stroke
-from ._indicators import ptp as ptp
-from ._indicators import relative_error as relative_error
-from ._indicators import rms as rms
-from ._indicators import time_series as time_series

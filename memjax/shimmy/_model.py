@@ -19,7 +19,6 @@ import functools
 
 import diffrax
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -28,7 +27,7 @@ from .._simulate import Solution, simulate
 from .._system import ClassicalLagrangian, IntegratedLagrangian, State
 from ..elements._common import is_concrete
 from ._params import ShimmyParams
-from ._road import AbstractRoad, RandomRoad
+from ._road import AbstractRoad, RandomRoad, pulse_road
 from ._tire import vertical_loads
 
 #: Names of the nine coordinates, in order.
@@ -174,11 +173,14 @@ def integrated_system() -> IntegratedLagrangian:
     its inertance B(x) = (b0/2)(w − 2x) vanishes and the node mass matrix becomes singular).
 
     The same object is returned on every call, so that every run shares one compiled program;
-    ``args = (params, road)``.
+    ``args = (params, road)``. The mass-matrix sparsity is detected once
+    (:meth:`memjax.IntegratedLagrangian.with_mass_structure`), which makes the vector field
+    cheaper without changing it.
     """
     return IntegratedLagrangian(
         _integrated_lagrangian, 9, dissipation=_dissipation, forces=_forces,
-        aux_rate=_slip_rates, n_aux=2, constraints=_constraints(), names=COORDINATES)
+        aux_rate=_slip_rates, n_aux=2, constraints=_constraints(), names=COORDINATES,
+    ).with_mass_structure(_reference_args())
 
 
 @functools.cache
@@ -189,7 +191,15 @@ def classical_system() -> ClassicalLagrangian:
     :func:`integrated_system`."""
     return ClassicalLagrangian(
         _classical_lagrangian, 9, dissipation=_dissipation, forces=_forces,
-        aux_rate=_slip_rates, n_aux=2, constraints=_constraints(), names=COORDINATES)
+        aux_rate=_slip_rates, n_aux=2, constraints=_constraints(), names=COORDINATES,
+    ).with_mass_structure(_reference_args())
+
+
+def _reference_args():
+    # The sparsity pattern of M (a diagonal plus the wheel-node pairs (z_wi, z_si)) does not
+    # depend on parameter values; it is detected once, with the default parameters.
+    params = ShimmyParams()
+    return params, pulse_road(params)
 
 
 def system_for(method: str):
@@ -208,7 +218,7 @@ def initial_state(params: ShimmyParams, method: str = "integrated") -> State:
     return system_for(method).initial_state(x0, v0, aux0)
 
 
-#: Default number of constant solver steps per road grid interval on a :class:`RandomRoad`.
+#: Default number of equal solver steps per road grid interval on a :class:`RandomRoad`.
 ROAD_SUBSTEPS = 2
 
 
@@ -233,9 +243,10 @@ def simulate_shimmy(
 ) -> Solution:
     """Simulate the shimmy model over one road with either method.
 
-    On a :class:`~memjax.shimmy.RandomRoad` the default is ``Tsit5`` with a constant step
-    ``dt0 = road.dt / substeps`` (steps never straddle a kink of the interpolated road); on a
-    smooth road (the pulse) an adaptive ``Tsit5`` with ``rtol``/``atol``. Parameters, road and
+    On a :class:`~memjax.shimmy.RandomRoad` the default is ``Tsit5`` with equal steps of
+    ``road.dt / substeps`` (``memjax.simulate(..., steps=...)``; steps never straddle a kink of
+    the interpolated road, and `t1` must be a multiple of ``road.dt``); on a smooth road (the
+    pulse) an adaptive ``Tsit5`` with ``rtol``/``atol``. Parameters, road and
     times are data: a second call with other values of the same shapes reuses the compiled
     program. Works under ``jax.vmap``/``jax.grad`` over `params` and `road` (then pass `t1` and
     `ts` as concrete values).
@@ -252,8 +263,9 @@ def simulate_shimmy(
     - `state0`: initial state (default :func:`initial_state`).
     - `solver`, `stepsize_controller`, `dt0`, `rtol`, `atol`, `formulation`, `adjoint`:
       passed to :func:`memjax.simulate`.
-    - `substeps`: constant steps per road grid interval (random road only).
-    - `max_steps`: default 100,000, or enough for the constant step.
+    - `substeps`: equal steps per road grid interval (random road, unless `dt0` or
+      `stepsize_controller` is given).
+    - `max_steps`: step limit of an adaptive run (default 100,000).
 
     **Returns:**
 
@@ -277,17 +289,19 @@ def simulate_shimmy(
     if state0 is None:
         state0 = initial_state(params, method)
     solver = diffrax.Tsit5() if solver is None else solver
-    if random and stepsize_controller is None:
-        stepsize_controller = diffrax.ConstantStepSize()
-        if dt0 is None:
-            dt0 = road.dt / substeps
-    if max_steps is None:
-        max_steps = 100_000
-        if isinstance(stepsize_controller, diffrax.ConstantStepSize) and is_concrete(dt0, t1):
-            max_steps = max(max_steps, int(np.ceil(float(t1) / float(dt0))) + 16)
+    steps = None
+    if random and stepsize_controller is None and dt0 is None:
+        # Equal steps on a grid that contains the road grid (diffrax.StepTo through
+        # `steps`): no step straddles a kink, and gradients through the fixed steps are exact.
+        intervals = float(t1) / float(road.dt)
+        if abs(intervals - round(intervals)) > 1e-9 * max(intervals, 1.0):
+            raise ValueError(f"t1 ({float(t1)}) must be a multiple of road.dt "
+                             f"({float(road.dt)}) for equal steps on the road grid")
+        steps = int(round(intervals)) * int(substeps)
     sol = simulate(system, state0, (params, road), t1=t1, ts=ts, solver=solver, rtol=rtol,
-                   atol=atol, dt0=dt0, max_steps=max_steps, adjoint=adjoint,
-                   stepsize_controller=stepsize_controller, formulation=formulation)
+                   atol=atol, dt0=dt0, max_steps=100_000 if max_steps is None else max_steps,
+                   adjoint=adjoint, stepsize_controller=stepsize_controller,
+                   formulation=formulation, steps=steps)
     return _attribute_singular_mass(sol, params)
 
 

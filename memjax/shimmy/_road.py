@@ -69,11 +69,11 @@ class AbstractRoad(eqx.Module):
     speed: eqx.AbstractVar[Float[Array, ""]]
 
     @abc.abstractmethod
-    def profile(self, t: Float[ArrayLike, ""]) -> Float[Array, "2"]:
+    def profile(self, t: Float[ArrayLike, ""]) -> Float[Array, 2]:
         """Road heights ``(q_1, q_2)`` [m] under the left and right wheel at time t."""
 
     @abc.abstractmethod
-    def integral(self, t: Float[ArrayLike, ""]) -> Float[Array, "2"]:
+    def integral(self, t: Float[ArrayLike, ""]) -> Float[Array, 2]:
         """Exact integrals ``(ξ_1, ξ_2) = ∫₀ᵗ q dτ`` [m·s] (eq 62)."""
 
     @property
@@ -104,7 +104,7 @@ class PulseRoad(AbstractRoad):
     length: Float[Array, ""] = eqx.field(converter=as_float_array)
     speed: Float[Array, ""] = eqx.field(converter=as_float_array)
     delay: Float[Array, ""] = eqx.field(converter=as_float_array, default=0.0)
-    gains: Float[Array, "2"] = eqx.field(converter=as_float_array, default=(1.0, 1.0))
+    gains: Float[Array, 2] = eqx.field(converter=as_float_array, default=(1.0, 1.0))
 
     def __check_init__(self):
         for name in ("amplitude", "length", "speed"):
@@ -126,12 +126,12 @@ class PulseRoad(AbstractRoad):
     def _tau(self, t):
         return jnp.clip(as_float_array(t) - self.delay, 0.0, self.pulse_time)
 
-    def profile(self, t: Float[ArrayLike, ""]) -> Float[Array, "2"]:
+    def profile(self, t: Float[ArrayLike, ""]) -> Float[Array, 2]:
         omega = 2.0 * jnp.pi * self.speed / self.length
         # cos(ω τ) = 1 at both clipped ends, so q is 0 outside the pulse without a branch.
         return self.gains * (0.5 * self.amplitude * (1.0 - jnp.cos(omega * self._tau(t))))
 
-    def integral(self, t: Float[ArrayLike, ""]) -> Float[Array, "2"]:
+    def integral(self, t: Float[ArrayLike, ""]) -> Float[Array, 2]:
         omega = 2.0 * jnp.pi * self.speed / self.length
         tau = self._tau(t)
         return self.gains * (0.5 * self.amplitude * (tau - jnp.sin(omega * tau) / omega))
@@ -161,20 +161,21 @@ class RandomRoad(AbstractRoad):
 
     **Fields:**
 
-    - `dt`: grid spacing [s].
+    - `dt`: grid spacing [s] (static, like the number of grid points: a road of another
+      spacing is another program).
     - `heights`: ``(2, N)`` heights ``q_k`` of the left and right track [m].
     - `integrals`: ``(2, N)`` node values ``Ξ_k = ∫₀^{t_k} q`` [m·s].
     - `speed`: vehicle speed v [m/s].
     """
 
-    dt: Float[Array, ""]
+    dt: float = eqx.field(static=True)
     heights: Float[Array, "2 N"]
     integrals: Float[Array, "2 N"]
     speed: Float[Array, ""]
 
     @property
     def duration(self) -> float:
-        return float(self.dt) * (self.heights.shape[-1] - 1)
+        return self.dt * (self.heights.shape[-1] - 1)
 
     @property
     def times(self) -> Float[Array, " N"]:
@@ -187,12 +188,12 @@ class RandomRoad(AbstractRoad):
         k = jnp.clip(jnp.floor(s), 0, n - 2).astype(jnp.int32)
         return k, s - k
 
-    def profile(self, t: Float[ArrayLike, ""]) -> Float[Array, "2"]:
+    def profile(self, t: Float[ArrayLike, ""]) -> Float[Array, 2]:
         k, tau = self._locate(t)
         q0, q1 = self.heights[:, k], self.heights[:, k + 1]
         return q0 + (q1 - q0) * tau
 
-    def integral(self, t: Float[ArrayLike, ""]) -> Float[Array, "2"]:
+    def integral(self, t: Float[ArrayLike, ""]) -> Float[Array, 2]:
         k, tau = self._locate(t)
         q0, q1 = self.heights[:, k], self.heights[:, k + 1]
         t = as_float_array(t)
@@ -295,4 +296,4 @@ def random_road(
     increments = 0.5 * dt * (heights[:, 1:] + heights[:, :-1])
     integrals = jnp.concatenate([jnp.zeros((2, 1), heights.dtype),
                                  jnp.cumsum(increments, axis=1)], axis=1)
-    return RandomRoad(dt=jnp.asarray(dt), heights=heights, integrals=integrals, speed=speed)
+    return RandomRoad(dt=dt, heights=heights, integrals=integrals, speed=speed)
