@@ -24,6 +24,7 @@ class Solution(eqx.Module):
     - `accelerations`: ``ẍ`` at the save times, shape ``(T, n)`` (``None`` if not requested).
     - `status`: integer code, ``0`` on success; see :attr:`messages`.
     - `t_final`: the time at which the run stopped (``t1`` on success).
+    - `final_state`: the :class:`State` at `t_final` (on a failed run: where it stopped).
     - `num_steps`: accepted + rejected solver steps.
     - `messages`: status messages indexed by code.
     """
@@ -33,6 +34,7 @@ class Solution(eqx.Module):
     accelerations: Float[Array, "... T n"] | None
     status: Int[Array, "*batch"]
     t_final: Float[Array, "*batch"]
+    final_state: State
     num_steps: Int[Array, "*batch"]
     messages: tuple[str, ...] = eqx.field(static=True)
 
@@ -78,15 +80,18 @@ def _events(system: AbstractLagrangianSystem, formulation: str) -> diffrax.Event
 
         return cond
 
-    conds = (mass_failed, nonfinite) + tuple(constraint(g) for _, g in system.constraints)
+    # diffrax keeps only the first triggered condition of a step, in this order. A named
+    # constraint is the most specific cause (a mem-inerter's mass matrix turns singular exactly
+    # where its stroke constraint fails), so constraints come first.
+    conds = tuple(constraint(g) for _, g in system.constraints) + (nonfinite, mass_failed)
     return diffrax.Event(conds)
 
 
 def _status_code(sol: diffrax.Solution, n_events: int) -> Int[Array, ""]:
-    codes = jnp.array([_status.MASS_MATRIX, _status.NONFINITE]
-                      + [_status.FIRST_CONSTRAINT + i for i in range(n_events - 2)])
-    mask = jnp.stack(sol.event_mask)
-    event_code = codes[jnp.argmax(mask)]
+    # The order of the conditions in `_events`: the named constraints, non-finite, mass matrix.
+    codes = jnp.array([_status.FIRST_CONSTRAINT + i for i in range(n_events - 2)]
+                      + [_status.NONFINITE, _status.MASS_MATRIX])
+    event_code = codes[jnp.argmax(jnp.stack(sol.event_mask))]
     return jnp.where(
         sol.result == diffrax.RESULTS.successful, _status.SUCCESS,
         jnp.where(sol.result == diffrax.RESULTS.event_occurred, event_code,
@@ -127,9 +132,13 @@ def _simulate(system, state0, args, t0, t1, ts, dt0, rtol, atol, *, solver, max_
     if with_accelerations:
         acc = mask(jax.vmap(lambda t, s: system.accelerations(t, s, args))(ts, states), jnp.nan)
     states = jax.tree_util.tree_map(lambda a: mask(a, jnp.nan), states)
+    n_reached = jnp.sum(jnp.isfinite(sol.ts)) - 1  # index of the end-of-run save
+    y_end = jax.tree_util.tree_map(lambda a: a[n_reached], sol.ys)
+    final_state, _ = system.from_ode(t_final, y_end, args, formulation)
     return Solution(ts=ts, state=states, accelerations=acc,
                     status=_status_code(sol, 2 + len(system.constraints)), t_final=t_final,
-                    num_steps=sol.stats["num_steps"], messages=system.status_messages)
+                    final_state=final_state, num_steps=sol.stats["num_steps"],
+                    messages=system.status_messages)
 
 
 def simulate(

@@ -205,6 +205,7 @@ class AbstractLagrangianSystem(eqx.Module):
         rng = np.random.default_rng(seed)
         n = self.n_dof
 
+        @jax.jit
         def mass_at(sample):
             t, q, qdot = sample
             return euler_lagrange_parts(self.lagrangian, self.dissipation, t, q, qdot, args)[0]

@@ -18,11 +18,9 @@ from __future__ import annotations
 import functools
 
 import diffrax
-import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-from .. import _status
 from .._simulate import Solution, simulate
 from .._system import ClassicalLagrangian, IntegratedLagrangian, State
 from ..elements._common import is_concrete
@@ -302,23 +300,4 @@ def simulate_shimmy(
                    atol=atol, dt0=dt0, max_steps=100_000 if max_steps is None else max_steps,
                    adjoint=adjoint, stepsize_controller=stepsize_controller,
                    formulation=formulation, steps=steps)
-    return _attribute_singular_mass(sol, params)
-
-
-def _attribute_singular_mass(sol: Solution, params: ShimmyParams) -> Solution:
-    """Report a singular mass matrix as the stroke constraint of the side that caused it.
-
-    In this model the mass matrix is positive definite exactly while both inertances
-    B(x_i) > 0: its only non-constant block, wheel i with node i,
-    ``[[m_w + r² B, −r B], [−r B, B]]``, has determinant ``m_w B``. So a singular mass matrix
-    *is* the stroke limit x_i = w/2. The engine checks its events at the end of a step, and
-    when the step that crosses w/2 fails both the mass-matrix check and the stroke constraint
-    it reports the mass matrix (the first event). This names the side instead: the one with the
-    larger stroke at the last saved time before the stop.
-    """
-    x = strokes(params, sol.state.x)
-    last = jnp.maximum(jnp.sum(sol.valid, axis=-1) - 1, 0)
-    side = jnp.argmax(x[last], axis=-1)
-    status = jnp.where(sol.status == _status.MASS_MATRIX, _status.FIRST_CONSTRAINT + side,
-                       sol.status)
-    return eqx.tree_at(lambda s: s.status, sol, status.astype(sol.status.dtype))
+    return sol
