@@ -11,6 +11,8 @@ import jax as _jax
 _jax.config.update("jax_enable_x64", True)
 
 from . import elements as elements  # noqa: E402
+from . import shimmy as shimmy  # noqa: E402
+from . import sweep as sweep  # noqa: E402
 from ._selfadjoint import SelfAdjointReport as SelfAdjointReport  # noqa: E402
 from ._selfadjoint import check_self_adjoint as check_self_adjoint  # noqa: E402
 from ._simulate import Solution as Solution  # noqa: E402

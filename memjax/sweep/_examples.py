@@ -51,28 +51,28 @@ def masked_rms(x, valid):
     return jnp.sqrt(jnp.sum(x**2) / jnp.sum(valid))
 
 
-def figure4_member(params: Mapping, adjoint=None, *, t1: float = 2.0, steps: int = 400,
-                   n_save: int = 101) -> dict:
+def figure4_response(device: FluidMemInerter, mass, k, c, v0, adjoint=None, *,
+                     t1: float = 2.0, steps: int = 400, n_save: int = 101) -> dict:
     """Free response of the Figure 4 system from ``x = 0, ẋ = v0``, reduced to scalars.
 
     **Arguments:**
 
-    - `params`: any of :data:`FIGURE4_DEFAULTS` (missing ones take the default): geometry of
-      the fluid mem-inerter (eqs 52-57), `mass`, spring `k`, damper `c`, initial velocity `v0`.
+    - `device`: the fluid mem-inerter (eqs 52-57).
+    - `mass`, `k`, `c`: mass [kg], spring [N/m], damper [N·s/m].
+    - `v0`: initial velocity [m/s].
     - `adjoint`: diffrax adjoint for :func:`memjax.simulate` (``diffrax.ForwardMode()`` for
-      forward-mode derivatives; see :mod:`memjax.sweep`'s sensitivity functions).
-    - `t1`, `steps`, `n_save`: horizon, number of fixed Tsit5 steps, number of save times.
+      forward-mode derivatives; see :func:`memjax.sweep.value_and_gradient`).
+    - `t1`, `steps`, `n_save`: horizon [s], number of fixed Tsit5 steps, number of save times.
 
     **Returns:**
 
     ``{"ptp_x", "rms_acc", "peak_stroke", "t_final", "status"}``: peak-to-peak stroke [m], RMS
     mass acceleration [m/s²], largest stroke reached [m], end time of the run [s] and the run's
-    status (0 ok; the stroke constraint x < w/2 stops a run with a non-zero status).
+    status (0 ok; the stroke constraint x < w/2 stops a run with a non-zero status). Only the
+    save times the run reached count.
     """
-    p = {**FIGURE4_DEFAULTS, **params}
-    device = FluidMemInerter(**{name: p[name] for name in GEOMETRY})
-    args = {"device": device, "mass": p["mass"], "k": p["k"], "c": p["c"]}
-    v0 = jnp.asarray(p["v0"], float)
+    args = {"device": device, "mass": mass, "k": k, "c": c}
+    v0 = jnp.asarray(v0, float)
     state0 = FIGURE4.initial_state(jnp.zeros(1), v0[None])
     ts = jnp.linspace(0.0, t1, n_save)
     sol = simulate(FIGURE4, state0, args, t1=t1, ts=ts, steps=steps, adjoint=adjoint)
@@ -80,3 +80,18 @@ def figure4_member(params: Mapping, adjoint=None, *, t1: float = 2.0, steps: int
     return {"ptp_x": masked_ptp(x, valid), "rms_acc": masked_rms(acc, valid),
             "peak_stroke": jnp.max(jnp.where(valid, x, -jnp.inf)), "t_final": sol.t_final,
             "status": sol.status}
+
+
+def figure4_member(params: Mapping, adjoint=None, **kwargs) -> dict:
+    """:func:`figure4_response` of a parameter dict: a sweep member (:func:`run_sweep`) and,
+    with `adjoint`, a function for :func:`memjax.sweep.value_and_gradient`.
+
+    **Arguments:**
+
+    - `params`: any of :data:`FIGURE4_DEFAULTS` (missing ones take the default): geometry of
+      the fluid mem-inerter, `mass`, `k`, `c`, `v0`.
+    - `adjoint`, `**kwargs`: passed to :func:`figure4_response`.
+    """
+    p = {**FIGURE4_DEFAULTS, **params}
+    device = FluidMemInerter(**{name: p[name] for name in GEOMETRY})
+    return figure4_response(device, p["mass"], p["k"], p["c"], p["v0"], adjoint, **kwargs)

@@ -1,0 +1,222 @@
+"""Parameter sweeps: one compiled, vmapped, optionally sharded member function over fixed-size
+chunks, with on-disk resume and labelled (xarray) results."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import equinox as eqx
+import jax
+import numpy as np
+import xarray as xr
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+from tqdm.auto import tqdm
+
+from ._spec import AbstractSpec, as_spec
+from ._store import ChunkStore
+
+#: Names that :func:`run_sweep` adds to the result: they cannot be outputs of ``fn``.
+FAILED = "failed"
+STATUS = "status"
+
+
+@eqx.filter_jit
+def _run_chunk(fn, batch):
+    # `fn` is static (hashed by identity) and `batch` has a fixed shape, dtype and sharding, so
+    # every chunk of every sweep of the same fn and chunk shape reuses one compiled program.
+    return jax.vmap(fn)(batch)
+
+
+def _place(batch: dict[str, np.ndarray], sharding: NamedSharding) -> dict:
+    if sharding.is_fully_addressable:
+        return jax.device_put(batch, sharding)
+    # Multi-host: every process holds the whole chunk and contributes its own shards.
+    return {name: jax.make_array_from_callback(value.shape, sharding, lambda idx, v=value: v[idx])
+            for name, value in batch.items()}
+
+
+def _to_host(outputs) -> dict[str, np.ndarray]:
+    if not isinstance(outputs, dict) or not all(isinstance(k, str) for k in outputs):
+        raise ValueError("fn(member) must return a dict {name: scalar or fixed-shape array} "
+                         f"(got {type(outputs).__name__})")
+
+    def get(value):
+        if not value.is_fully_addressable:
+            from jax.experimental import multihost_utils
+
+            value = multihost_utils.process_allgather(value, tiled=True)
+        return np.asarray(jax.device_get(value))
+
+    return {name: get(value) for name, value in outputs.items()}
+
+
+def _member_failed(outputs: dict[str, np.ndarray], n: int) -> np.ndarray:
+    """A member fails on a non-zero status or on any non-finite floating-point output."""
+    failed = outputs[STATUS].reshape(n, -1).any(axis=1)
+    for value in outputs.values():
+        if np.issubdtype(value.dtype, np.inexact):
+            failed |= ~np.isfinite(value.reshape(n, -1)).all(axis=1)
+    return failed
+
+
+def _dataset(spec: AbstractSpec, outputs: dict[str, np.ndarray], attrs: dict) -> xr.Dataset:
+    data_vars = {}
+    for name, value in outputs.items():
+        extra = value.shape[1:]
+        dims = spec.dims + tuple(f"{name}_dim_{j}" for j in range(len(extra)))
+        data_vars[name] = (dims, value.reshape(spec.shape + extra))
+    return xr.Dataset(data_vars, coords=spec.coords(), attrs=attrs)
+
+
+def run_sweep(
+    fn: Callable[[dict], dict],
+    grid_or_list,
+    *,
+    chunk_size: int,
+    store=None,
+    progress: bool = True,
+    devices: Sequence[jax.Device] | None = None,
+    on_chunk: Callable[[int, dict[str, np.ndarray]], None] | None = None,
+) -> xr.Dataset:
+    """Evaluate ``fn`` on every member of a parameter sweep, in compiled, vmapped chunks.
+
+    ``fn(member)`` is a JAX function of one member's parameters, a dict ``{name: scalar}``,
+    that returns a dict ``{name: scalar or small fixed-shape array}``: it should reduce the run
+    on the fly (PTP, RMS, peak stroke, ...) so that the memory of a sweep grows with
+    ``chunk_size × horizon``, never with the number of members. It should return the run's
+    integer ``"status"`` (0 ok, e.g. ``memjax.Solution.status``); a zero one is added if it
+    does not. It must use ``jax.numpy`` only on the member's values (they are tracers).
+
+    Members are evaluated ``chunk_size`` at a time by ``jax.vmap(fn)`` under one ``jit``. The
+    chunk shape is fixed: the last chunk is padded by repeating its last member and the padding
+    is dropped, so a sweep compiles exactly once, and another sweep with the same ``fn``,
+    parameter names and dtypes and ``chunk_size`` (and devices) reuses that program whatever the
+    swept values. ``fn`` is hashed by identity: pass the same function object (not a fresh
+    ``lambda``) to share the compilation; array leaves of an ``equinox.Module`` ``fn`` are traced
+    like the members.
+
+    A failed member does not stop or spoil the sweep: under ``vmap`` each member keeps its own
+    status (``memjax.simulate`` never raises on a numerical failure), and the result flags it.
+
+    **Several devices.** The chunk's batch axis is sharded over `devices` with
+    ``NamedSharding(Mesh(devices, ("batch",)), PartitionSpec("batch"))``: the inputs are placed
+    with ``jax.device_put`` and ``jit`` partitions the vmapped function (results equal the
+    single-device ones; see ``tests/test_sweep.py``). ``chunk_size`` is rounded up to a multiple
+    of the device count. On several hosts, call ``jax.distributed.initialize()`` first, on every
+    host, and run the same script everywhere: ``jax.devices()`` then lists every host's devices
+    and the default mesh spans them; each process builds the same chunk, places its own shards
+    (``jax.make_array_from_callback``), and gathers the outputs
+    (``multihost_utils.process_allgather``). With a `store`, it must be on a file system that
+    all hosts share; only process 0 writes. (The multi-host path is not exercised by the tests.)
+
+    **Persistence.** With ``store="path/dir"`` every finished chunk is written atomically as
+    ``chunk_NNNNNN.npz`` (temporary file in the same directory, ``fsync``, ``os.replace``), next
+    to a ``manifest.json`` holding the hash of the spec (parameter names, dtypes, values, dims)
+    and of the chunk size. Calling ``run_sweep`` again with the same spec and ``chunk_size``
+    resumes: finished chunks are loaded, not recomputed. A store whose manifest differs is
+    refused with ``ValueError``. ``fn`` itself cannot be hashed across processes: after changing
+    ``fn``, use a new directory. The final Dataset is written atomically to ``sweep.nc``
+    (NetCDF, engine h5netcdf).
+
+    **Arguments:**
+
+    - `fn`: ``fn(member: dict[str, scalar]) -> dict[str, array]`` (see above).
+    - `grid_or_list`: a :class:`Grid` (cartesian product; one dimension per parameter), a
+      :class:`Cases` or a list of ``{name: value}`` dicts (one dimension ``case``).
+    - `chunk_size`: members per compiled call (rounded up to a multiple of the device count).
+    - `store`: directory for resumable on-disk results, or ``None``.
+    - `progress`: show a tqdm progress bar over chunks.
+    - `devices`: devices to shard each chunk over (default ``jax.devices()``).
+    - `on_chunk`: called as ``on_chunk(i, outputs)`` after chunk ``i`` was computed (and
+      stored), with its outputs (padding dropped); not called for chunks loaded from the store.
+
+    **Returns:**
+
+    An ``xarray.Dataset`` with one variable per output of ``fn`` (extra axes of an array output
+    named ``{name}_dim_{j}``), ``status`` (int) and ``failed`` (bool: non-zero status or a
+    non-finite floating-point output; a failed member's other values are kept as ``fn``
+    returned them, e.g. NaN), on the spec's dimensions and coordinates. ``attrs`` record
+    ``chunk_size``, ``n_chunks``, ``chunks_computed``, ``chunks_loaded``, ``n_failed`` and
+    ``n_devices``.
+    """
+    spec = as_spec(grid_or_list)
+    if not (isinstance(chunk_size, int | np.integer) and chunk_size >= 1):
+        raise ValueError(f"chunk_size must be an integer >= 1 (got {chunk_size!r})")
+    if devices is None:
+        devices = jax.devices()
+    elif isinstance(devices, jax.Device):
+        devices = [devices]
+    devices = list(devices)
+    if not devices:
+        raise ValueError("devices must not be empty")
+    n_dev = len(devices)
+    chunk = -(-int(chunk_size) // n_dev) * n_dev
+    sharding = NamedSharding(Mesh(np.array(devices), ("batch",)), PartitionSpec("batch"))
+
+    members = spec.members()
+    n = spec.size
+    n_chunks = -(-n // chunk)
+    for reserved in (FAILED, STATUS, "case"):
+        if reserved in members:
+            raise ValueError(f"{reserved!r} cannot be a parameter name")
+
+    def indices(i):
+        return np.arange(i * chunk, min((i + 1) * chunk, n))
+
+    chunk_store = None
+    finished: list[int] = []
+    if store is not None:
+        chunk_store = ChunkStore(store, {"fingerprint": spec.fingerprint(), "chunk_size": chunk,
+                                         "n_members": n, "parameters": list(members)},
+                                 writer=jax.process_index() == 0)
+        # Decided once, before anything is written, so that every host agrees.
+        finished = chunk_store.finished(n_chunks)
+
+    results: list[dict[str, np.ndarray] | None] = [None] * n_chunks
+    for i in finished:
+        results[i] = chunk_store.load(i, indices(i))
+
+    names = None
+    with tqdm(total=n_chunks, initial=len(finished), disable=not progress, unit="chunk",
+              desc="sweep") as bar:
+        for i in range(n_chunks):
+            if results[i] is not None:
+                continue
+            index = indices(i)
+            padded = np.concatenate([index, np.full(chunk - index.size, index[-1])])
+            batch = _place({name: values[padded] for name, values in members.items()}, sharding)
+            outputs = _to_host(_run_chunk(fn, batch))
+            outputs = {name: value[: index.size] for name, value in outputs.items()}
+            if names is None:
+                names = set(outputs)
+                clash = names & (set(members) | {FAILED, "case"})
+                if clash:
+                    raise ValueError(f"outputs of fn must not be named like a parameter, "
+                                     f"'case' or 'failed' (got {sorted(clash)})")
+            if chunk_store is not None:
+                chunk_store.save(i, index, outputs)
+            results[i] = outputs
+            if on_chunk is not None:
+                on_chunk(i, outputs)
+            bar.update(1)
+
+    keys = list(results[0])
+    for i, result in enumerate(results):
+        if list(result) != keys:
+            raise ValueError(f"chunk {i} has outputs {sorted(result)}, chunk 0 has "
+                             f"{sorted(keys)}: the store holds results of another fn")
+    outputs = {name: np.concatenate([r[name] for r in results]) for name in keys}
+    if STATUS not in outputs:
+        outputs[STATUS] = np.zeros(n, dtype=np.int64)
+    elif not np.issubdtype(outputs[STATUS].dtype, np.integer):
+        raise ValueError(f"the 'status' output of fn must be an integer (got "
+                         f"{outputs[STATUS].dtype})")
+    failed = _member_failed(outputs, n)
+    outputs[FAILED] = failed
+    attrs = {"chunk_size": chunk, "n_chunks": n_chunks,
+             "chunks_computed": n_chunks - len(finished), "chunks_loaded": len(finished),
+             "n_failed": int(failed.sum()), "n_devices": n_dev}
+    dataset = _dataset(spec, outputs, attrs)
+    if chunk_store is not None:
+        chunk_store.save_dataset(dataset)
+    return dataset
