@@ -89,33 +89,31 @@ def euler_lagrange_parts(
     """
     n = q.shape[0]
 
-    def grads(t_, q_, qdot_):
-        return jax.grad(ell, argnums=(1, 2))(t_, q_, qdot_, args)
+    def momentum(t_, q_, qdot_):
+        return jax.grad(ell, argnums=2)(t_, q_, qdot_, args)
 
-    # One batched forward-over-reverse pass gives the explicit time derivative of the momentum
-    # along (1, q̇, 0) and the columns of M along (0, 0, e_j): n + 1 jvps of a single gradient,
-    # or 1 + (number of colours) with a known sparsity structure.
+    # Three derivatives of ℓ, each taken only with respect to what it needs, so that JAX's
+    # symbolic zeros prune the rest: ∂ℓ/∂q (reverse mode); the explicit time derivative of the
+    # momentum along (1, q̇) with q̇ held fixed, which vanishes without any computation for the
+    # usual ℓ = T(q̇) − V(t, q); and the columns of M as jvps of the momentum in q̇ alone, one
+    # per coordinate or one per colour of a known sparsity structure. A single batched jvp
+    # along (t, q, q̇) instead carried the potential's terms through every column of M
+    # (2.4x the FLOPs of the shimmy model's vector field).
+    t = jnp.asarray(t, dtype=q.dtype)
+    gq = jax.grad(ell, argnums=1)(t, q, qdot, args)
+    _, dp_explicit = jax.jvp(lambda t_, q_: momentum(t_, q_, qdot), (t, q),
+                             (jnp.ones_like(t), qdot))
     if structure is None:
         seeds = jnp.eye(n, dtype=q.dtype)
     else:
         seeds = jnp.asarray(np.array([[1.0 if j in group else 0.0 for j in range(n)]
                                       for group in structure.colours]), q.dtype)
-    m = seeds.shape[0]
-    dt_tan = jnp.concatenate([jnp.ones((1,), q.dtype), jnp.zeros((m,), q.dtype)])
-    dq_tan = jnp.concatenate([qdot[None, :], jnp.zeros((m, n), q.dtype)])
-    dqd_tan = jnp.concatenate([jnp.zeros((1, n), q.dtype), seeds])
-
-    def directional(tt, tq, tqd):
-        (gq, p), (_, dp) = jax.jvp(grads, (t, q, qdot), (tt, tq, tqd))
-        return gq, p, dp
-
-    gq, _, dps = jax.vmap(directional)(dt_tan, dq_tan, dqd_tan)
-    gq = gq[0]
-    h = dps[0] - gq
+    dps = jax.vmap(lambda s: jax.jvp(lambda qd: momentum(t, q, qd), (qdot,), (s,))[1])(seeds)
+    h = dp_explicit - gq
     if structure is None:
-        mass = dps[1:].T  # column j = ∂p/∂q̇_j; symmetric for a smooth ℓ
+        mass = dps.T  # column j = ∂p/∂q̇_j; symmetric for a smooth ℓ
     else:
-        mass = compressed_mass(structure, lambda _: dps[1:], q.dtype)
+        mass = compressed_mass(structure, lambda _: dps, q.dtype)
     if diss is not None:
         h = h + jax.grad(diss, argnums=2)(t, q, qdot, args)
     return mass, h
@@ -205,14 +203,18 @@ class AbstractLagrangianSystem(eqx.Module):
         rng = np.random.default_rng(seed)
         n = self.n_dof
 
-        @jax.jit
         def mass_at(sample):
             t, q, qdot = sample
             return euler_lagrange_parts(self.lagrangian, self.dissipation, t, q, qdot, args)[0]
 
-        draws = [(jnp.asarray(rng.uniform(0, 1)), jnp.asarray(rng.normal(0, scale, n)),
-                  jnp.asarray(rng.normal(0, scale, n))) for _ in range(samples)]
-        return dataclasses.replace(self, mass_structure=detect_structure(mass_at, draws))
+        draws = [(np.asarray(rng.uniform(0, 1)), rng.normal(0, scale, n), rng.normal(0, scale, n))
+                 for _ in range(samples)]
+        # An ahead-of-time compiled executable runs on concrete arrays even when this is first
+        # called inside a user's jit/vmap/grad trace (a plain jax.jit call would be staged).
+        with jax.ensure_compile_time_eval():
+            compiled = jax.jit(mass_at).lower(draws[0]).compile()
+            structure = detect_structure(compiled, draws)
+        return dataclasses.replace(self, mass_structure=structure)
 
     @property
     def status_messages(self) -> tuple[str, ...]:

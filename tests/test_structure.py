@@ -1,4 +1,4 @@
-"""Mass-matrix structure: detection, colouring and the unrolled sparse Cholesky (memjax._structure)."""
+"""Mass-matrix structure: detection, colouring, unrolled sparse Cholesky (memjax._structure)."""
 
 import jax.numpy as jnp
 import numpy as np

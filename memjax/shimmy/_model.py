@@ -18,6 +18,7 @@ from __future__ import annotations
 import functools
 
 import diffrax
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -195,9 +196,11 @@ def classical_system() -> ClassicalLagrangian:
 
 def _reference_args():
     # The sparsity pattern of M (a diagonal plus the wheel-node pairs (z_wi, z_si)) does not
-    # depend on parameter values; it is detected once, with the default parameters.
-    params = ShimmyParams()
-    return params, pulse_road(params)
+    # depend on parameter values; it is detected once, with the default parameters. Concrete
+    # values even if the first call comes from inside a jit/vmap/grad trace.
+    with jax.ensure_compile_time_eval():
+        params = ShimmyParams()
+        return params, pulse_road(params)
 
 
 def system_for(method: str):

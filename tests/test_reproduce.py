@@ -1,0 +1,145 @@
+"""The output machinery of ``memjax reproduce`` and the parameterisation of ``memjax calibrate``.
+
+The simulations themselves are checked in test_shimmy.py and test_trends.py; here: atomic
+writes, the tables beside the paper's values, a failed run reported (not raised), the bounds of
+the calibration variables, and (slow) the quick reproduction end to end.
+"""
+
+import csv
+import io
+import json
+import math
+import os
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from memjax.shimmy import INDICATORS
+from memjax.shimmy._calibrate import to_physical, to_unconstrained
+from memjax.shimmy._paper import TABLE4
+from memjax.shimmy._reproduce import (
+    CaseResult,
+    _csv,
+    _load_label,
+    _markdown,
+    _status_note,
+    write_json,
+    write_text,
+)
+
+
+def fake_case(name="none", status_i=0, t_final=5.0):
+    vi = {k: 1.0 + i for i, k in enumerate(INDICATORS)}
+    vc = {k: 1.1 * v for k, v in vi.items()}
+    return CaseResult(
+        name=name, statistic="ptp", integrated=vi, classical=vc,
+        error={k: abs(vc[k] - vi[k]) / vi[k] for k in vi},
+        status={"integrated": status_i, "classical": 0},
+        message={"integrated": "success" if status_i == 0 else
+                 "constraint violated: meminerter stroke left (x < w/2)",
+                 "classical": "success"},
+        t_final={"integrated": t_final, "classical": 5.0}, window_end=min(t_final, 5.0) - 0.01,
+        liftoff={"integrated": [0.0, 0.1], "classical": [0.0, 0.0]},
+        peak_stroke={"integrated": [0.04, 0.03], "classical": [0.03, 0.03]},
+        num_steps={"integrated": 10, "classical": 10})
+
+
+def test_atomic_write_replaces_and_leaves_no_temporary(tmp_path):
+    path = tmp_path / "a.txt"
+    write_text(path, "first")
+    write_text(path, "second")
+    assert path.read_text() == "second"
+    assert sorted(os.listdir(tmp_path)) == ["a.txt"]
+
+
+def test_atomic_write_failure_keeps_old_file(tmp_path):
+    path = tmp_path / "s.json"
+    write_json(path, {"x": 1.0, "bad": math.nan})
+    assert json.loads(path.read_text()) == {"x": 1.0, "bad": None}  # NaN written as null
+    with pytest.raises(TypeError):
+        write_json(path, {"x": object()})
+    assert json.loads(path.read_text())["x"] == 1.0
+    assert sorted(os.listdir(tmp_path)) == ["s.json"]
+
+
+def test_tables_put_paper_values_beside_ours():
+    results = {"none": fake_case()}
+    md = _markdown("T4", results, TABLE4, _load_label, "ptp")
+    # BA row: ours 1, 1.1, 10 %; the paper's 9.4783, 11.7546, 24.01 %.
+    assert "| BA | m/s² | 1 | 1.1 | 10.00 % | 9.478 | 11.75 | 24.01 % |" in md
+    assert "both runs reached the end" in md
+    rows = list(csv.DictReader(io.StringIO(_csv("4", results, TABLE4, _load_label))))
+    assert [r["indicator"] for r in rows] == list(INDICATORS)
+    ba = rows[0]
+    assert (float(ba["integrated"]), float(ba["classical"])) == (1.0, 1.1)
+    assert float(ba["error"]) == pytest.approx(0.1, rel=1e-12)
+    assert (ba["paper integrated"], ba["paper classical"], ba["paper error"]) == (
+        "9.4783", "11.7546", "0.2401")
+    assert ba["status integrated"] == "success"
+
+
+def test_failed_run_is_reported_not_raised():
+    r = fake_case(status_i=5, t_final=3.2)
+    note = _status_note(r)
+    assert "stroke left" in note and "t = 3.200 s" in note and "[0, 3.190] s" in note
+    assert not r.ok
+    md = _markdown("T", {"none": r}, TABLE4, _load_label, "ptp")
+    assert note in md
+
+
+def test_calibration_parameterisation_bounds_and_inverse():
+    u = to_unconstrained(3.0, 250.0, 0.02, -0.01)
+    back = to_physical(u)
+    np.testing.assert_allclose([back[k] for k in ("pulse_length", "J_br", "theta0", "theta3_0")],
+                               [3.0, 250.0, 0.02, -0.01], rtol=1e-12)
+    # Far out in the unconstrained space the values sit at (not beyond) their bounds; 1e-12
+    # relative allows for the rounding of exp(log 25).
+    for u, ends in ((50.0, (8.0, 2000.0, 0.1, 0.05)), (-50.0, (1.0, 25.0, 0.0, -0.05))):
+        v = to_physical(jnp.full(4, u))
+        np.testing.assert_allclose([v["pulse_length"], v["J_br"], v["theta0"], v["theta3_0"]],
+                                   ends, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.slow
+def test_quick_reproduce_writes_everything(tmp_path):
+    """``reproduce(quick=True)`` end to end (about 2 min: four programs to compile)."""
+    from memjax.shimmy._reproduce import reproduce
+
+    summary = reproduce(out=tmp_path, quick=True, progress=False)
+    names = {"table4.csv", "table4.md", "table5.csv", "table5.md", "summary.json",
+             "fig8_pulse_no_load.png", "fig10_random_case2.png"}
+    assert names <= set(os.listdir(tmp_path))
+    assert not [n for n in os.listdir(tmp_path) if n.endswith(".tmp")]
+    assert summary["stages_completed"] == ["pulse", "random", "trends"]
+    on_disk = json.loads((tmp_path / "summary.json").read_text())
+    assert set(on_disk["table4"]) == {"none", "half", "full"}
+    assert set(on_disk["table5"]) == {"1", "2", "3", "4", "3h"}
+    for case in on_disk["table4"].values():
+        assert all(np.isfinite(case["integrated"][k]) for k in INDICATORS)
+
+
+@pytest.mark.slow
+def test_calibration_gradient_matches_finite_difference():
+    """The gradient the fit follows (reverse mode through 2500 equal Tsit5 steps) against a
+    central finite difference of the same loss, no-load case (about 2 min: the gradient
+    compiles slowly). h = 1e-4 in the unconstrained variables: the truncation error of the
+    difference, O(h²) relative to the curvature scale O(1), is ~1e-8, and the loss is smooth
+    there (the pulse and the PTP extrema are interior). Measured agreement ~1e-7 relative;
+    1e-5 asserted."""
+    import jax
+
+    from memjax.shimmy._calibrate import make_loss
+
+    loss = make_loss(("none",))
+    value_and_grad = jax.jit(jax.value_and_grad(loss, has_aux=True))
+    u = to_unconstrained(3.5, 200.0, 0.025, 0.01)
+    (value, (_, status)), grad = value_and_grad(u)
+    assert int(status[0]) == 0 and np.isfinite(float(value))
+    h = 1e-4
+    for i in range(4):
+        e = jnp.zeros(4).at[i].set(h)
+        (up, _), _ = value_and_grad(u + e)
+        (down, _), _ = value_and_grad(u - e)
+        fd = (float(up) - float(down)) / (2 * h)
+        assert abs(float(grad[i]) - fd) <= 1e-5 * max(abs(fd), 1e-3), (i, float(grad[i]), fd)
