@@ -11,13 +11,16 @@ Usage::
 
     python benchmarks/sweep_memory.py                      # fig4, 64 and 1024 members
     python benchmarks/sweep_memory.py --model fig4 --sizes 64 1024 4096 --chunk-size 64
+    python benchmarks/sweep_memory.py --model shimmy       # 64 and 1024 members of 10 s
 
 Models are pluggable: a model is a function ``build(n) -> (fn, spec)`` returning a member
 function for ``run_sweep`` and a sweep spec (``Grid``/``Cases``) of exactly ``n`` members,
-registered in :data:`MODELS` with ``@model("name")``. **Hook for the shimmy model:** add a
-``@model("shimmy")`` builder below (next to ``fig4``) that returns a member function reducing
-one ``memjax.shimmy.simulate_shimmy`` run to its indicators (PTP/RMS, peak stroke, status) and
-a ``Cases`` of ``n`` operating points (e.g. load × speed); nothing else has to change.
+registered in :data:`MODELS` with ``@model("name")``; a builder may take a ``duration``
+keyword (``--duration``, the simulated time of every member). ``shimmy`` is the random-road
+shimmy model (``memjax.shimmy.shimmy_member``, 10 s by default).
+
+The JSON file holds one entry per model (``{"fig4": {...}, "shimmy": {...}}``); a run replaces
+its own model's entry and keeps the others.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import platform
 import resource
 import subprocess
 import sys
@@ -62,7 +66,25 @@ def fig4(n: int):
     return fn, Cases(cases)
 
 
-# @model("shimmy")   <- the shimmy model's builder goes here (see the module docstring)
+@model("shimmy")
+def shimmy(n: int, duration: float = 10.0):
+    """The random-road shimmy model of paper Section 6.3 (integrated method, ``duration`` s of
+    road per member, reduced on the fly to the RMS indicators of Table 5, peak stroke, lift-off
+    fractions and status by ``memjax.shimmy.shimmy_member``) over n operating points: the
+    3 loads × 3 speeds (10, 20, 30 m/s) × 2 road classes (A, B) of Table 5's kind, cycled, each
+    on its own road (seed = member index). Some 30 m/s class B members stop on the mem-inerter
+    stroke constraint (flagged, counted in ``n_failed``)."""
+    import functools
+    import itertools
+
+    from memjax.shimmy import shimmy_member
+    from memjax.sweep import Cases
+
+    fn = functools.partial(shimmy_member, duration=duration)
+    points = itertools.cycle(itertools.product((0.0, 0.5, 1.0), (10.0, 20.0, 30.0), (0, 1)))
+    cases = [{"load": load, "speed": speed, "road_class": road_class, "seed": seed}
+             for seed, (load, speed, road_class) in zip(range(n), points)]
+    return fn, Cases(cases)
 
 
 def _peak_rss_mib() -> float:
@@ -71,12 +93,12 @@ def _peak_rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * scale
 
 
-def child(name: str, n: int, chunk_size: int) -> dict:
+def child(name: str, n: int, chunk_size: int, duration: float | None = None) -> dict:
     import memjax  # noqa: F401  (float64)
     from memjax.sweep import run_sweep
 
     baseline = _peak_rss_mib()
-    fn, spec = MODELS[name](n)
+    fn, spec = MODELS[name](n, **({} if duration is None else {"duration": duration}))
     if spec.size != n:
         raise ValueError(f"model {name!r} built {spec.size} members, asked for {n}")
     start = time.perf_counter()
@@ -94,19 +116,22 @@ def main(argv=None) -> int:
     parser.add_argument("--sizes", type=int, nargs="+", default=[64, 1024])
     parser.add_argument("--chunk-size", type=int, default=64)
     parser.add_argument("--max-ratio", type=float, default=1.5)
+    parser.add_argument("--duration", type=float, default=None,
+                        help="simulated time per member [s] (models that take one)")
     parser.add_argument("--out", type=Path, default=Path(__file__).with_name("sweep_memory.json"))
     parser.add_argument("--child", type=int, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
 
     if args.child is not None:
-        print(json.dumps(child(args.model, args.child, args.chunk_size)))
+        print(json.dumps(child(args.model, args.child, args.chunk_size, args.duration)))
         return 0
 
     runs = []
+    extra = [] if args.duration is None else ["--duration", str(args.duration)]
     for n in args.sizes:
         proc = subprocess.run(
             [sys.executable, __file__, "--model", args.model, "--chunk-size",
-             str(args.chunk_size), "--child", str(n)],
+             str(args.chunk_size), "--child", str(n)] + extra,
             capture_output=True, text=True, env=os.environ.copy())
         if proc.returncode != 0:
             sys.stderr.write(proc.stderr)
@@ -122,10 +147,20 @@ def main(argv=None) -> int:
     ok = ratio <= args.max_ratio
     print(f"peak RSS ratio largest/smallest = {ratio:.3f} (limit {args.max_ratio}): "
           f"{'ok' if ok else 'FAILED'}")
+    import jax
+
     report = {"model": args.model, "chunk_size": args.chunk_size, "runs": runs,
               "ratio": round(ratio, 4), "max_ratio": args.max_ratio, "ok": ok,
-              "python": sys.version.split()[0], "platform": sys.platform}
-    args.out.write_text(json.dumps(report, indent=2) + "\n")
+              "python": sys.version.split()[0], "platform": sys.platform,
+              "machine": platform.machine(), "cpu_count": os.cpu_count(),
+              "jax": jax.__version__, "device": jax.devices()[0].device_kind}
+    if args.duration is not None:
+        report["duration_s"] = args.duration
+    reports = json.loads(args.out.read_text()) if args.out.exists() else {}
+    if "model" in reports:  # the earlier one-model format
+        reports = {reports["model"]: reports}
+    reports[args.model] = report
+    args.out.write_text(json.dumps(reports, indent=2) + "\n")
     print(f"written to {args.out}")
     return 0 if ok else 1
 

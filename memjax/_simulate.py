@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import diffrax
 import equinox as eqx
 import jax
@@ -9,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _status
-from ._custom_types import Args, Array, Float, Int, ScalarLike
+from ._custom_types import Args, Array, Float, Int, PyTree, Scalar, ScalarLike
 from ._system import AbstractLagrangianSystem, IntegratedLagrangian, State
 
 
@@ -20,23 +22,28 @@ class Solution(eqx.Module):
 
     - `ts`: save times, shape ``(T,)``.
     - `state`: :class:`State` with arrays of shape ``(T, n)``; entries after the run stopped
-      (``ts > t_final``, only on a failed run) are NaN, never stale values.
-    - `accelerations`: ``ẍ`` at the save times, shape ``(T, n)`` (``None`` if not requested).
+      (``ts > t_final``, only on a failed run) are NaN, never stale values. ``None`` when
+      :func:`simulate` was given a `save_fn`.
+    - `accelerations`: ``ẍ`` at the save times, shape ``(T, n)`` (``None`` if not requested,
+      or with a `save_fn`).
     - `status`: integer code, ``0`` on success; see :attr:`messages`.
     - `t_final`: the time at which the run stopped (``t1`` on success).
     - `final_state`: the :class:`State` at `t_final` (on a failed run: where it stopped).
     - `num_steps`: accepted + rejected solver steps.
     - `messages`: status messages indexed by code.
+    - `saved`: what `save_fn` returned at the save times, each leaf of shape ``(T, ...)``, NaN
+      after the run stopped (``None`` without a `save_fn`).
     """
 
     ts: Float[Array, "... T"]
-    state: State
+    state: State | None
     accelerations: Float[Array, "... T n"] | None
     status: Int[Array, "*batch"]
     t_final: Float[Array, "*batch"]
     final_state: State
     num_steps: Int[Array, "*batch"]
     messages: tuple[str, ...] = eqx.field(static=True)
+    saved: PyTree | None = None
 
     @property
     def ok(self):
@@ -56,42 +63,48 @@ class Solution(eqx.Module):
         return jax.tree_util.tree_map(lambda c: self.messages[int(c)], codes.tolist())
 
 
-def _events(system: AbstractLagrangianSystem, formulation: str) -> diffrax.Event:
-    """Boolean events that stop a run when it leaves the domain where the model is valid."""
+def _failures(system: AbstractLagrangianSystem, formulation: str, from_ode, t, y, args):
+    """Which of the conditions that end a run hold at ``(t, y)``, in order of priority: the
+    named constraints (``g <= 0``), a non-finite state, a singular mass matrix.
 
+    A named constraint is the most specific cause (a mem-inerter's mass matrix turns singular
+    exactly where its stroke constraint fails), so constraints come first.
+    """
+    state, ok = from_ode(t, y, args)
     # At the momentum level the velocity solve already factors M; otherwise factor it here.
-    factors_mass = isinstance(system, IntegratedLagrangian) and formulation == "momentum"
-
-    def mass_failed(t, y, args, **kwargs):
-        state, ok = system.from_ode(t, y, args, formulation)
-        if not factors_mass:
-            _, ok = system._solve(system.mass_matrix(t, state, args),
-                                  jnp.zeros(system.n_dof, state.x.dtype))
-        return ~ok
-
-    def nonfinite(t, y, args, **kwargs):
-        leaves = jax.tree_util.tree_leaves(y)
-        return ~jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf)) for leaf in leaves]))
-
-    def constraint(g):
-        def cond(t, y, args, **kwargs):
-            state, _ = system.from_ode(t, y, args, formulation)
-            return ~(g(t, state, args) > 0)
-
-        return cond
-
-    # diffrax keeps only the first triggered condition of a step, in this order. A named
-    # constraint is the most specific cause (a mem-inerter's mass matrix turns singular exactly
-    # where its stroke constraint fails), so constraints come first.
-    conds = tuple(constraint(g) for _, g in system.constraints) + (nonfinite, mass_failed)
-    return diffrax.Event(conds)
+    if not (isinstance(system, IntegratedLagrangian) and formulation == "momentum"):
+        _, ok = system._solve(system.mass_matrix(t, state, args),
+                              jnp.zeros(system.n_dof, state.x.dtype))
+    finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf))
+                                for leaf in jax.tree_util.tree_leaves(y)]))
+    constraints = [~(g(t, state, args) > 0) for _, g in system.constraints]
+    return jnp.stack(constraints + [~finite, ~ok])
 
 
-def _status_code(sol: diffrax.Solution, n_events: int) -> Int[Array, ""]:
-    # The order of the conditions in `_events`: the named constraints, non-finite, mass matrix.
-    codes = jnp.array([_status.FIRST_CONSTRAINT + i for i in range(n_events - 2)]
-                      + [_status.NONFINITE, _status.MASS_MATRIX])
-    event_code = codes[jnp.argmax(jnp.stack(sol.event_mask))]
+def _failure_codes(system: AbstractLagrangianSystem):
+    return jnp.array([_status.FIRST_CONSTRAINT + i for i in range(len(system.constraints))]
+                     + [_status.NONFINITE, _status.MASS_MATRIX])
+
+
+def _events(system: AbstractLagrangianSystem, formulation: str, from_ode) -> diffrax.Event:
+    """One boolean event that stops a run when it leaves the domain where the model is valid.
+
+    One condition rather than one per cause, so that the state is converted (``from_ode``: the
+    mass matrix and its factorisation) once per step; the cause is read afterwards from the
+    state at the end of the run (:func:`_status_code`): a boolean event ends the run at the
+    end of the step where it became true, which is the state saved as the end of the run.
+    """
+
+    def failed(t, y, args, **kwargs):
+        return jnp.any(_failures(system, formulation, from_ode, t, y, args))
+
+    return diffrax.Event(failed)
+
+
+def _status_code(sol: diffrax.Solution, codes, failures) -> Int[Array, ""]:
+    """Status of a run; `failures` are the conditions of :func:`_failures` at its end (the
+    first that holds gives the code of a run stopped by the event)."""
+    event_code = codes[jnp.argmax(failures)]
     return jnp.where(
         sol.result == diffrax.RESULTS.successful, _status.SUCCESS,
         jnp.where(sol.result == diffrax.RESULTS.event_occurred, event_code,
@@ -101,20 +114,57 @@ def _status_code(sol: diffrax.Solution, n_events: int) -> Int[Array, ""]:
 
 @eqx.filter_jit
 def _simulate(system, state0, args, t0, t1, ts, dt0, rtol, atol, *, solver, max_steps, adjoint,
-              stepsize_controller, formulation, with_accelerations):
+              stepsize_controller, formulation, with_accelerations, save_fn):
     y0 = system.to_ode(t0, state0, args, formulation)
 
+    # diffrax traces the vector field, the event and the save function several times each (for
+    # output shapes, the first step, the loop body). Jitted, each is traced once and reused.
+    @jax.jit
     def vector_field(t, y, args):
         return system.ode_rhs(t, y, args, formulation)[0]
+
+    @jax.jit
+    def from_ode(t, y, args):
+        return system.from_ode(t, y, args, formulation)
 
     controller = stepsize_controller
     if controller is None:
         controller = diffrax.PIDController(rtol=rtol, atol=atol)
-    event = _events(system, formulation)
+    event = _events(system, formulation, from_ode)
+    if save_fn is None:
+        saveat = diffrax.SaveAt(ts=ts, t1=True)
+    else:
+        # Only what the caller asks for is kept at the save times, evaluated inside the solve;
+        # the end of the run is saved separately for `final_state`.
+        @jax.jit
+        def save(t, y, args):
+            return save_fn(t, from_ode(t, y, args)[0], args)
+
+        saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts, fn=save),
+                                      diffrax.SubSaveAt(t1=True)])
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(vector_field), solver, t0=t0, t1=t1, dt0=dt0, y0=y0, args=args,
-        saveat=diffrax.SaveAt(ts=ts, t1=True), stepsize_controller=controller,
+        saveat=saveat, stepsize_controller=controller,
         adjoint=adjoint, max_steps=max_steps, event=event, throw=False)
+
+    def status_at(t_end, y_end):
+        failures = _failures(system, formulation, from_ode, t_end, y_end, args)
+        return _status_code(sol, _failure_codes(system), failures)
+
+    if save_fn is not None:
+        t_final = sol.ts[1][0]
+        valid = ts <= t_final
+        # Slots past the end of a failed run hold inf; they go straight into `where`, with no
+        # arithmetic on them, so the backward pass stays finite.
+        saved = jax.tree_util.tree_map(
+            lambda a: jnp.where(valid.reshape((-1,) + (1,) * (a.ndim - 1)), a, jnp.nan),
+            sol.ys[0])
+        y_end = jax.tree_util.tree_map(lambda a: a[0], sol.ys[1])
+        final_state, _ = from_ode(t_final, y_end, args)
+        return Solution(ts=ts, state=None, accelerations=None,
+                        status=status_at(t_final, y_end), t_final=t_final,
+                        final_state=final_state, num_steps=sol.stats["num_steps"],
+                        messages=system.status_messages, saved=saved)
     # SaveAt(t1=True) writes the end of the run right after the last reached save time (the
     # slots after it hold inf), so the end time is the largest finite save time.
     t_final = jnp.max(jnp.where(jnp.isfinite(sol.ts), sol.ts, -jnp.inf))
@@ -127,16 +177,16 @@ def _simulate(system, state0, args, t0, t1, ts, dt0, rtol, atol, *, solver, max_
     # unselected branch of a `where` would poison the gradient), and set to NaN at the very end:
     # missing, not zero, with `valid` to mask them.
     ys = jax.tree_util.tree_map(lambda a, a0: mask(a[:-1], a0), sol.ys, y0)
-    states, _ = jax.vmap(lambda t, y: system.from_ode(t, y, args, formulation))(ts, ys)
+    states, _ = jax.vmap(lambda t, y: from_ode(t, y, args))(ts, ys)
     acc = None
     if with_accelerations:
         acc = mask(jax.vmap(lambda t, s: system.accelerations(t, s, args))(ts, states), jnp.nan)
     states = jax.tree_util.tree_map(lambda a: mask(a, jnp.nan), states)
     n_reached = jnp.sum(jnp.isfinite(sol.ts)) - 1  # index of the end-of-run save
     y_end = jax.tree_util.tree_map(lambda a: a[n_reached], sol.ys)
-    final_state, _ = system.from_ode(t_final, y_end, args, formulation)
-    return Solution(ts=ts, state=states, accelerations=acc,
-                    status=_status_code(sol, 2 + len(system.constraints)), t_final=t_final,
+    final_state, _ = from_ode(t_final, y_end, args)
+    return Solution(ts=ts, state=states, accelerations=acc, status=status_at(t_final, y_end),
+                    t_final=t_final,
                     final_state=final_state, num_steps=sol.stats["num_steps"],
                     messages=system.status_messages)
 
@@ -159,6 +209,7 @@ def simulate(
     formulation: str = "momentum",
     accelerations: bool = True,
     steps: int | None = None,
+    save_fn: Callable[[Scalar, State, Args], PyTree] | None = None,
 ) -> Solution:
     """Integrate the equations of motion of ``system`` from ``state0`` (jit-compiled).
 
@@ -186,6 +237,13 @@ def simulate(
       through ``ConstantStepSize(dt0=1e-3)`` over ``[0, 1]`` saved at ``linspace(0, 1, 101)``
       that were 0.9 % off the finite difference, while ``StepTo`` on the same grid agreed to
       2e-10 (``tests/test_engine.py::test_fixed_steps_gradient``).
+    - `save_fn`: if given, ``save_fn(t, state, args) -> PyTree`` is evaluated at the save times
+      inside the solve and returned as ``Solution.saved``, and the states are not kept
+      (``Solution.state`` and ``Solution.accelerations`` are ``None``). For sweeps that need
+      a few signals (e.g. ``system.accelerations(t, state, args)[k]``) at many save times:
+      the memory is what `save_fn` returns instead of the whole state, and no second pass
+      over the saved states is needed. Like the system's functions it is part of the
+      compiled program (pass the same function object to reuse it; data belong in `args`).
 
     **Returns:**
 
@@ -230,4 +288,5 @@ def simulate(
     return _simulate(system, state0, args, t0, t1, ts, dt0, jnp.asarray(rtol, float),
                      jnp.asarray(atol, float), solver=solver, max_steps=max_steps,
                      adjoint=adjoint, stepsize_controller=stepsize_controller,
-                     formulation=formulation, with_accelerations=accelerations)
+                     formulation=formulation, with_accelerations=accelerations,
+                     save_fn=save_fn)

@@ -1,0 +1,134 @@
+"""The fast path for batched shimmy pulse runs, and the reference it is checked against.
+
+Everything here calls :func:`memjax.simulate` on the model of :mod:`memjax.shimmy`, whose
+equations of motion memjax derives from the integrated Lagrangian L̄ by autodiff; nothing
+model-specific is written out. What makes it fast is only how the solve is set up:
+
+- **Fixed steps** (``steps=``, ``diffrax.StepTo``): ``Tsit5`` with a 2 ms step, the largest that
+  keeps every PTP indicator within 1e-6 relative of the adaptive ``rtol = 1e-9`` reference
+  (measured; ``benchmarks/run.py`` records it). Adaptive ``rtol = 1e-6`` is cheaper per run
+  but misses by ~6e-4 on the body acceleration, whose PTP is sensitive to the error control
+  on the momentum-level state. Fixed steps also make a vmapped batch march in exact lockstep:
+  no member waits for a slower one.
+- **Save only what the indicators need** (``save_fn=``): the nine indicator signals (two of
+  them accelerations) are evaluated inside the solve at the 1 ms save times, instead of
+  keeping the 29-component state and evaluating the accelerations in a second pass.
+- **The detected mass-matrix structure** of :func:`memjax.shimmy.integrated_system`.
+
+The indicators are those of :mod:`memjax.shimmy._indicators` (PTP over the 1 ms save grid of
+:func:`memjax.shimmy.simulate_shimmy`), computed from the saved signals.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+import memjax
+from memjax.shimmy import (
+    INDICATORS,
+    ShimmyParams,
+    initial_state,
+    integrated_system,
+    pulse_road,
+    spring_deflections,
+    vertical_loads,
+)
+from memjax.shimmy._model import THR, ZB, ZW1, ZW2
+from memjax.shimmy._tire import static_front_load
+
+#: The pulse workload: 5 s (``ShimmyParams.pulse_duration``), indicators on a 1 ms grid.
+T1 = 5.0
+SAVE_DT = 1e-3
+#: Fixed Tsit5 steps per second of simulated time for the fast path (h = 2 ms).
+STEPS_PER_SECOND = 500
+#: Tolerances of the adaptive reference and of the adaptive rtol-1e-6 variant.
+REFERENCE_TOLS = (1e-9, 1e-12)
+ADAPTIVE_TOLS = (1e-6, 1e-9)
+
+
+def save_times(t1: float = T1):
+    return jnp.linspace(0.0, t1, int(round(t1 / SAVE_DT)) + 1)
+
+
+def indicator_signals(t, state, args):
+    """The nine indicator signals of ``memjax.shimmy.INDICATORS`` at one time, in that order
+    (the definitions of ``memjax.shimmy.time_series``): BA, SWS_L, SWS_R, DTL_L, DTL_R,
+    θ1, θ2, θ3, BRAA."""
+    params, road = args
+    acc = integrated_system().accelerations(t, state, args)
+    sws = spring_deflections(params, state.x)
+    dtl = (vertical_loads(params, state.x[jnp.array([ZW1, ZW2])], road.profile(t))
+           - static_front_load(params)) / 1000.0
+    return jnp.stack([acc[ZB], sws[0], sws[1], dtl[0], dtl[1], state.x[0], state.x[1],
+                      state.x[2], acc[THR]])
+
+
+def ptp(signals, valid):
+    """PTP of ``(T, 9)`` signals over the reached save times (NaN-free where `valid`)."""
+    mask = valid[:, None]
+    return (jnp.max(jnp.where(mask, signals, -jnp.inf), axis=0)
+            - jnp.min(jnp.where(mask, signals, jnp.inf), axis=0))
+
+
+def rms(signal, valid):
+    return jnp.sqrt(jnp.sum(jnp.where(valid, signal**2, 0.0)) / jnp.sum(valid))
+
+
+def solve_options(kind: str, t1: float = T1) -> dict:
+    """Keyword arguments of :func:`memjax.simulate` for ``"fast"``, ``"adaptive"`` (rtol 1e-6)
+    or ``"reference"`` (rtol 1e-9)."""
+    if kind == "fast":
+        return dict(solver=diffrax.Tsit5(), steps=int(round(t1 * STEPS_PER_SECOND)))
+    if kind == "adaptive":
+        return dict(solver=diffrax.Tsit5(), rtol=ADAPTIVE_TOLS[0], atol=ADAPTIVE_TOLS[1])
+    if kind == "reference":
+        return dict(solver=diffrax.Tsit5(), rtol=REFERENCE_TOLS[0], atol=REFERENCE_TOLS[1],
+                    max_steps=200_000)
+    raise ValueError(f"kind must be 'fast', 'adaptive' or 'reference' (got {kind!r})")
+
+
+def pulse_run(params: ShimmyParams, kind: str = "fast", t1: float = T1, adjoint=None):
+    """One pulse run (``pulse_road(params)``), saving only the indicator signals."""
+    road = pulse_road(params)
+    return memjax.simulate(integrated_system(), initial_state(params), (params, road), t1=t1,
+                           ts=save_times(t1), save_fn=indicator_signals, adjoint=adjoint,
+                           **solve_options(kind, t1))
+
+
+@functools.partial(jax.jit, static_argnames=("kind", "t1"))
+def pulse_ptp(params: ShimmyParams, kind: str = "fast", t1: float = T1):
+    """PTP indicators ``(B, 9)`` and status ``(B,)`` of a batch of pulse runs; `params` has a
+    leading batch axis on every array leaf (see :func:`batch_params`)."""
+
+    def one(p):
+        sol = pulse_run(p, kind, t1)
+        return ptp(sol.saved, sol.valid), sol.status
+
+    return jax.vmap(one)(params)
+
+
+def batch_params(m_b, theta0, base: ShimmyParams | None = None) -> ShimmyParams:
+    """A batch of parameter sets: sprung mass `m_b` (the load) and initial shimmy angle
+    ``θ1(0) = θ2(0) = theta0`` varied, everything else from `base` (default parameters)."""
+    base = ShimmyParams() if base is None else base
+    m_b, theta0 = jnp.asarray(m_b, float), jnp.asarray(theta0, float)
+    size = m_b.shape[0]
+    batched = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (size,) + a.shape), base)
+    return eqx.tree_at(lambda p: (p.m_b, p.theta1_0, p.theta2_0), batched,
+                       (m_b, theta0, theta0))
+
+
+def sweep_grid(size: int) -> tuple:
+    """`size` (load, initial angle) pairs spread over no to full load and 0.01-0.03 rad."""
+    k = jnp.arange(size)
+    golden = (k * 0.6180339887498949) % 1.0
+    return 600.0 + 360.0 * (k + 0.5) / size, 0.01 + 0.02 * golden
+
+
+def indicator_dict(values) -> dict:
+    return {name: float(v) for name, v in zip(INDICATORS, values)}

@@ -1,0 +1,500 @@
+"""Throughput, gradient cost and accuracy of memjax on the shimmy model (paper Section 6.2).
+
+    python benchmarks/run.py            # the full benchmark (about 10 minutes on 2 cores)
+    python benchmarks/run.py --quick    # a smoke test of every measurement (smaller batches)
+
+Prints a table and writes ``benchmarks/results.json`` (``--out`` to change). What is measured
+(all float64, one process, the ratios from timings taken in the same run):
+
+- ``pulse_curve``: pulse runs per second (5 s pulse, v = 10 m/s, integrated method) for batch
+  sizes 1 ... 4096, one ``jax.vmap`` over parameter variations (sprung mass 600-960 kg, i.e. no
+  to full load, and initial shimmy angle 0.01-0.03 rad), each run ending with its nine PTP
+  indicators. The fast path of ``benchmarks/fast_path.py`` (fixed 2 ms Tsit5 steps, only the
+  indicator signals saved); ``pulse_sims_per_s`` is the best batch size.
+- ``accuracy``: the fast path's PTP indicators against the adaptive Tsit5 reference at
+  rtol 1e-9 / atol 1e-12, on the nominal case and four corners of the sweep (max relative
+  difference); the same for adaptive rtol 1e-6 and for SciPy.
+- ``random_sims_per_s``: 10 s class-B random road at 20 m/s (RMS indicators), fixed 1 ms steps
+  (the road grid), one road realisation per batch member.
+- ``scipy_pulse_sims_per_s``: ``scipy.integrate.solve_ivp`` RK45 at rtol 1e-6 / atol 1e-9 on
+  the NumPy equations of ``benchmarks/shimmy_numpy.py``; first checked to give memjax's
+  accelerations at random states to 1e-10.
+- ``grad_over_forward``: reverse-mode gradient of the RMS body acceleration with respect to
+  the mem-inerter geometry (D, P_h, r_h), batched, over the time of the same batched forward
+  run; ``jacfwd_over_forward`` the same with ``jax.jacfwd`` and ``diffrax.ForwardMode()``.
+- ``compile_s_forward``, ``compile_s_grad``: tracing + XLA compilation (ahead of time,
+  ``jit(...).lower(...).compile()``) of the batched forward (at the best batch size) and
+  gradient programs.
+
+Times are wall-clock with ``jax.block_until_ready``; compilation is excluded from the run
+times, and each run time is the best of a few repeats after one warm-up run (one repeat and no
+warm-up for the largest batch, which is compiled ahead of time).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+#: Batch layout: one single-threaded XLA CPU device per core, the batch split across them.
+#: XLA's own intra-op threading splits each small kernel of the vector field over the cores
+#: and pays for it in synchronisation; measured on 2 cores at batch 256: 36 sims/s with the
+#: default, 40 single-threaded, 57 on two single-threaded devices. Set before JAX starts;
+#: an XLA_FLAGS of the caller's own is left alone.
+LAYOUT_FLAGS = (f"--xla_force_host_platform_device_count={os.cpu_count() or 1} "
+                "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
+if __name__ == "__main__":
+    os.environ.setdefault("XLA_FLAGS", LAYOUT_FLAGS)
+
+import diffrax  # noqa: E402
+import equinox as eqx  # noqa: E402
+import fast_path as fp  # noqa: E402
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+import scipy  # noqa: E402
+import scipy.integrate  # noqa: E402
+import shimmy_numpy as sn  # noqa: E402
+from jax.sharding import Mesh, NamedSharding, PartitionSpec  # noqa: E402
+
+import memjax  # noqa: E402
+from memjax.shimmy import (  # noqa: E402
+    INDICATORS,
+    ShimmyParams,
+    initial_state,
+    integrated_system,
+    pulse_road,
+    random_road,
+)
+from memjax.shimmy._model import ZB  # noqa: E402
+
+TARGETS = {"pulse_sims_per_s": (">=", 500.0), "speedup_vs_scipy": (">=", 150.0),
+           "grad_over_forward": ("<=", 3.0), "compile_s_forward": ("<=", 10.0),
+           "compile_s_grad": ("<=", 20.0), "fast_path_max_rel_diff": ("<=", 1e-6)}
+
+
+def log(msg: str) -> None:
+    print(msg, flush=True)
+
+
+def machine_info() -> dict:
+    cpu = platform.processor() or "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    dev = jax.devices()[0]
+    return {"cpu": cpu, "cores": os.cpu_count(), "jax_device_kind": dev.device_kind,
+            "jax_platform": dev.platform, "jax_devices": len(jax.devices()),
+            "xla_flags": os.environ.get("XLA_FLAGS", ""), "python": platform.python_version(),
+            "jax": jax.__version__, "diffrax": diffrax.__version__, "numpy": np.__version__,
+            "scipy": scipy.__version__,
+            "load_average_at_start": [round(v, 2) for v in os.getloadavg()]}
+
+
+def shard(tree, size: int):
+    """Split the leading (batch) axis of every leaf over the CPU devices (when it divides)."""
+    devices = jax.devices()
+    if len(devices) == 1 or size % len(devices):
+        return tree
+    sharding = NamedSharding(Mesh(np.array(devices), ("batch",)), PartitionSpec("batch"))
+    return jax.device_put(tree, sharding)
+
+
+def peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # kB on Linux
+
+
+def timed(fn, *args, repeats: int, warmup: bool = True):
+    """Best wall time of `repeats` calls (after one warm-up call unless `warmup` is False),
+    and the output of the last call."""
+    if warmup:
+        jax.block_until_ready(fn(*args))
+    best, out = float("inf"), None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = jax.block_until_ready(fn(*args))
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def compiled(jitted, *args, **static):
+    """Ahead-of-time compiled `jitted` and the seconds it took (tracing + XLA)."""
+    t0 = time.perf_counter()
+    exe = jitted.lower(*args, **static).compile()
+    return exe, time.perf_counter() - t0
+
+
+def max_rel(a, b) -> float:
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return float(np.max(np.abs(a / b - 1.0)))
+
+
+# -- checks ----------------------------------------------------------------------------------
+
+def check_numpy_equations(seed: int = 1, samples: int = 5) -> float:
+    """Max relative difference between the hand-written accelerations (and slip rates) and
+    memjax's, at random states inside the pulse."""
+    rng = np.random.default_rng(seed)
+    system = integrated_system()
+    acc = eqx.filter_jit(system.accelerations)
+    worst = 0.0
+    for load in ("none", "full"):
+        p = ShimmyParams.for_load(load)
+        road = pulse_road(p)
+        c = sn.constants(p)
+        for _ in range(samples):
+            t = rng.uniform(0.02, 0.48)
+            x = rng.normal(0.0, 0.01, 9)
+            x[4:6] = sn.pulse(t, c) + rng.uniform(-0.006, 0.006, 2)  # tire loaded
+            x[6:8] = c["r"] * x[4:6] - rng.uniform(-0.04, 0.045, 2)  # usable stroke
+            v, alpha = rng.normal(0.0, 0.3, 9), rng.normal(0.0, 0.02, 2)
+            state = system.initial_state(x, v, alpha, zeta0=rng.normal(0.0, 0.01, 9))
+            a_mj = np.asarray(acc(t, state, (p, road)))
+            r_mj = np.asarray(system.aux_derivative(t, state, (p, road)))
+            a_np, r_np = sn.rhs_parts(t, x.tolist(), v.tolist(), alpha.tolist(), c)
+            worst = max(worst, float(np.max(np.abs(a_mj - a_np)) / np.max(np.abs(a_mj))),
+                        float(np.max(np.abs(r_mj - r_np)) / np.max(np.abs(r_mj))))
+    return worst
+
+
+ACCURACY_CASES = [(600.0, 0.02), (600.0, 0.01), (600.0, 0.03), (960.0, 0.01), (960.0, 0.03)]
+
+
+def accuracy(fast_b1) -> dict:
+    """PTP indicators of the fast path and of adaptive rtol 1e-6 against the rtol-1e-9
+    reference, one run at a time (batch of 1)."""
+    ref_exe, ref_compile = compiled(fp.pulse_ptp, fp.batch_params([600.0], [0.02]),
+                                    kind="reference")
+    ada_exe, _ = compiled(fp.pulse_ptp, fp.batch_params([600.0], [0.02]), kind="adaptive")
+    out = {"reference": "adaptive Tsit5, rtol 1e-9, atol 1e-12, PTP on the 1 ms save grid",
+           "cases_m_b_theta0": ACCURACY_CASES, "fast_path_per_case": [],
+           "adaptive_rtol1e-6_per_case": [], "reference_compile_s": ref_compile}
+    worst_name = None
+    for m_b, th in ACCURACY_CASES:
+        batch = fp.batch_params([m_b], [th])
+        ref, status = ref_exe(batch)
+        assert int(status[0]) == 0, "reference run failed"
+        fast, _ = fast_b1(batch)
+        ada, _ = ada_exe(batch)
+        rel = np.abs(np.asarray(fast[0]) / np.asarray(ref[0]) - 1.0)
+        out["fast_path_per_case"].append(float(rel.max()))
+        out["adaptive_rtol1e-6_per_case"].append(max_rel(ada[0], ref[0]))
+        if rel.max() >= max(out["fast_path_per_case"]):
+            worst_name = INDICATORS[int(rel.argmax())]
+        if (m_b, th) == ACCURACY_CASES[0]:
+            out["reference_ptp_nominal"] = fp.indicator_dict(ref[0])
+            out["fast_path_rel_diff_nominal"] = dict(zip(INDICATORS, rel.tolist()))
+    out["fast_path_max_rel_diff"] = max(out["fast_path_per_case"])
+    out["fast_path_worst_indicator"] = worst_name
+    out["adaptive_rtol1e-6_max_rel_diff"] = max(out["adaptive_rtol1e-6_per_case"])
+    return out
+
+
+# -- throughput ------------------------------------------------------------------------------
+
+def pulse_curve(sizes, repeats_for) -> tuple[dict, dict, object]:
+    curve, compile_s, fast_b1 = {}, {}, None
+    for size in sizes:
+        batch = shard(fp.batch_params(*fp.sweep_grid(size)), size)
+        exe, c = compiled(fp.pulse_ptp, batch, kind="fast")
+        repeats, warm = repeats_for(size)
+        t, (_, status) = timed(exe, batch, repeats=repeats, warmup=warm)
+        assert np.all(np.asarray(status) == 0), "a fast-path run failed"
+        curve[size] = size / t
+        compile_s[size] = c
+        if size == 1:
+            fast_b1 = exe
+        log(f"  pulse fast path  batch {size:5d}: {size / t:8.1f} sims/s  "
+            f"({t:.3f} s per batch, compile {c:.1f} s)")
+    return curve, compile_s, fast_b1
+
+
+def adaptive_throughput(size: int, repeats: int) -> dict:
+    batch = shard(fp.batch_params(*fp.sweep_grid(size)), size)
+    exe, c = compiled(fp.pulse_ptp, batch, kind="adaptive")
+    t, (_, status) = timed(exe, batch, repeats=repeats)
+    assert np.all(np.asarray(status) == 0), "an adaptive run failed"
+    return {"batch": size, "sims_per_s": size / t, "compile_s": c}
+
+
+def random_throughput(size: int, repeats: int, duration: float = 10.0,
+                      accuracy_check: bool = True) -> dict:
+    """10 s class-B random road at 20 m/s: fixed steps on the 1 ms road grid."""
+    params = ShimmyParams.for_load("none", v=20.0)
+    ts = fp.save_times(duration)
+    steps = int(round(duration / 1e-3))
+
+    def one(key, steps):
+        road = random_road(key, "B", params=params, duration=duration)
+        sol = memjax.simulate(integrated_system(), initial_state(params), (params, road),
+                              t1=duration, ts=ts, steps=steps, save_fn=fp.indicator_signals)
+        valid = sol.valid
+        values = jnp.sqrt(jnp.sum(jnp.where(valid[:, None], sol.saved**2, 0.0), axis=0)
+                          / jnp.sum(valid))
+        return values, sol.status, sol.t_final
+
+    run = jax.jit(lambda keys: jax.vmap(lambda k: one(k, steps))(keys))
+    keys = shard(jax.random.split(jax.random.key(0), size), size)
+    exe, c = compiled(run, keys)
+    t, (rms_fast, status, t_final) = timed(exe, keys, repeats=repeats)
+    out = {"batch": size, "sims_per_s": size / t, "compile_s": c, "step_s": 1e-3,
+           "members_reaching_t1": int(np.sum(np.asarray(status) == 0)),
+           "mean_t_final_s": float(np.mean(np.asarray(t_final)))}
+    if accuracy_check:
+        # RMS indicators of one road at 1 ms steps against 0.25 ms steps (same road grid).
+        first = int(np.argmax(np.asarray(status) == 0))  # a member that reached t1
+        fine = jax.jit(lambda k: jax.vmap(lambda kk: one(kk, 4 * steps))(k))
+        rms_fine, st_fine, _ = fine(jax.device_put(keys[first:first + 1], jax.devices()[0]))
+        ok = int(status[first]) == 0 and int(st_fine[0]) == 0
+        out["rms_rel_diff_vs_quarter_step"] = (max_rel(rms_fast[first], rms_fine[0]) if ok
+                                               else None)
+    return out
+
+
+def default_layout(size: int) -> dict | None:
+    """The fast path at one batch size with XLA's default CPU setup (one device, intra-op
+    threads), in a subprocess (the flags are fixed when JAX starts)."""
+    import subprocess
+
+    code = (f"import sys; sys.path.insert(0, {str(HERE)!r}); import run; "
+            f"print(run.curve_point({size}))")
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    try:
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                             text=True, timeout=300, check=True).stdout.strip().splitlines()
+        return {"batch": size, "sims_per_s": float(out[-1]), "xla_flags": ""}
+    except (subprocess.SubprocessError, ValueError, IndexError) as err:
+        return {"batch": size, "error": repr(err)}
+
+
+def curve_point(size: int, repeats: int = 2) -> float:
+    batch = shard(fp.batch_params(*fp.sweep_grid(size)), size)
+    exe, _ = compiled(fp.pulse_ptp, batch, kind="fast")
+    t, _ = timed(exe, batch, repeats=repeats)
+    return size / t
+
+
+# -- SciPy baseline --------------------------------------------------------------------------
+
+def scipy_pulse(repeats: int) -> dict:
+    p = ShimmyParams.for_load("none")
+    c = sn.constants(p)
+    rhs = sn.make_rhs(c)
+    y0 = sn.initial_state(p)
+    t_eval = np.asarray(fp.save_times())
+    rtol, atol = fp.ADAPTIVE_TOLS
+    best, sol, ind = float("inf"), None, None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        sol = scipy.integrate.solve_ivp(rhs, (0.0, fp.T1), y0, method="RK45", rtol=rtol,
+                                        atol=atol, t_eval=t_eval)
+        ind = sn.ptp_indicators(sol.t, sol.y, c)
+        best = min(best, time.perf_counter() - t0)
+    assert sol.status == 0
+    return {"sims_per_s": 1.0 / best, "seconds_per_sim": best, "nfev": int(sol.nfev),
+            "ptp": ind, "method": "RK45", "rtol": rtol, "atol": atol}
+
+
+# -- derivatives -----------------------------------------------------------------------------
+
+def _rms_ba(geometry, m_b, theta0, adjoint=None):
+    """RMS body acceleration of one fast-path pulse run as a function of (D, P_h, r_h)."""
+    p = ShimmyParams()
+    p = eqx.tree_at(lambda q: (q.m_b, q.theta1_0, q.theta2_0, q.meminerter.D, q.meminerter.P_h,
+                               q.meminerter.r_h), p,
+                    (m_b, theta0, theta0, geometry[0], geometry[1], geometry[2]))
+    road = pulse_road(p)
+    sol = memjax.simulate(integrated_system(), initial_state(p), (p, road), t1=fp.T1,
+                          ts=fp.save_times(), save_fn=_ba_signal, adjoint=adjoint,
+                          **fp.solve_options("fast"))
+    return fp.rms(sol.saved, sol.valid)
+
+
+def _ba_signal(t, state, args):
+    return integrated_system().accelerations(t, state, args)[ZB]
+
+
+def derivatives(size: int, repeats: int) -> dict:
+    m_b, theta0 = fp.sweep_grid(size)
+    mi = ShimmyParams().meminerter
+    geometry = jnp.broadcast_to(jnp.stack([mi.D, mi.P_h, mi.r_h]), (size, 3))
+    geometry, m_b, theta0 = shard((geometry, m_b, theta0), size)
+    # Reverse mode stores the solver state at every step (a few kB per run) instead of the
+    # default recursive checkpointing, which recomputes steps: measured 5.7 -> 4.0 x forward.
+    steps = fp.solve_options("fast")["steps"]
+    adjoint = diffrax.RecursiveCheckpointAdjoint(checkpoints=steps + 1)
+    forward = jax.jit(jax.vmap(_rms_ba))
+    grad = jax.jit(jax.vmap(jax.value_and_grad(lambda g, m, th: _rms_ba(g, m, th, adjoint))))
+    jacfwd = jax.jit(jax.vmap(jax.jacfwd(
+        lambda g, m, th: _rms_ba(g, m, th, adjoint=diffrax.ForwardMode()))))
+    out = {"batch": size, "scalar": "RMS body acceleration over the 5 s pulse (fast path)",
+           "wrt": ["meminerter.D", "meminerter.P_h", "meminerter.r_h"],
+           "reverse_adjoint": f"RecursiveCheckpointAdjoint(checkpoints={steps + 1})",
+           "forward_adjoint": "ForwardMode"}
+    f_exe, out["compile_s_forward"] = compiled(forward, geometry, m_b, theta0)
+    g_exe, out["compile_s_grad"] = compiled(grad, geometry, m_b, theta0)
+    j_exe, out["compile_s_jacfwd"] = compiled(jacfwd, geometry, m_b, theta0)
+    t_f, _ = timed(f_exe, geometry, m_b, theta0, repeats=repeats)
+    t_g, (value, g) = timed(g_exe, geometry, m_b, theta0, repeats=repeats)
+    t_j, jf = timed(j_exe, geometry, m_b, theta0, repeats=repeats)
+    out.update(forward_s=t_f, grad_s=t_g, jacfwd_s=t_j, grad_over_forward=t_g / t_f,
+               jacfwd_over_forward=t_j / t_f,
+               grad_vs_jacfwd_max_rel_diff=max_rel(g[0], jf[0]),
+               example_value=float(value[0]), example_grad=np.asarray(g[0]).tolist())
+    return out
+
+
+# -- report ----------------------------------------------------------------------------------
+
+def verdicts(results: dict) -> dict:
+    out = {}
+    for key, (op, bound) in TARGETS.items():
+        value = results.get(key)
+        if value is None:
+            value = results["accuracy"].get(key)
+        out[key] = {"value": value, "target": f"{op} {bound:g}",
+                    "met": bool(value <= bound if op == "<=" else value >= bound)}
+    return out
+
+
+def table(results: dict) -> str:
+    rows = [("machine", f"{results['machine']['cpu']}, {results['machine']['cores']} cores, "
+                        f"JAX {results['machine']['jax_device_kind']}"),
+            ("pulse sims/s (best batch)", f"{results['pulse_sims_per_s']:.1f} "
+                                          f"(batch {results['pulse_best_batch']})"),
+            ("pulse curve sims/s", ", ".join(f"{k}: {v:.1f}"
+                                             for k, v in results["pulse_curve"].items())),
+            ("adaptive rtol 1e-6 sims/s", f"{results['adaptive_rtol1e-6']['sims_per_s']:.1f} "
+                                          f"(batch {results['adaptive_rtol1e-6']['batch']})"),
+            ("random road sims/s", f"{results['random_sims_per_s']:.2f} "
+                                   f"(batch {results['random']['batch']})"),
+            ("scipy RK45 pulse sims/s", f"{results['scipy_pulse_sims_per_s']:.2f}"),
+            ("speedup vs scipy", f"{results['speedup_vs_scipy']:.1f}x"),
+            ("grad / forward", f"{results['grad_over_forward']:.2f}"),
+            ("jacfwd / forward", f"{results['jacfwd_over_forward']:.2f}"),
+            ("compile forward / grad [s]", f"{results['compile_s_forward']:.1f} / "
+                                           f"{results['compile_s_grad']:.1f}"),
+            ("fast path PTP max rel diff",
+             f"{results['accuracy']['fast_path_max_rel_diff']:.1e} "
+             f"({results['accuracy']['fast_path_worst_indicator']})"),
+            ("adaptive 1e-6 PTP max rel diff",
+             f"{results['accuracy']['adaptive_rtol1e-6_max_rel_diff']:.1e}"),
+            ("scipy PTP max rel diff", f"{results['scipy']['ptp_max_rel_diff']:.1e}"),
+            ("numpy eqs vs memjax", f"{results['numpy_equations_max_rel_diff']:.1e}"),
+            ("peak RSS [MB]", f"{results['peak_rss_mb']:.0f}"),
+            ("wall time [s]", f"{results['wall_s']:.0f}")]
+    width = max(len(k) for k, _ in rows)
+    lines = [f"{k.ljust(width)}  {v}" for k, v in rows]
+    lines.append("targets: " + ", ".join(f"{k} {'met' if v['met'] else 'NOT met'}"
+                                         for k, v in results["targets"].items()))
+    return "\n".join(lines)
+
+
+def main(argv=None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true", help="short smoke version")
+    parser.add_argument("--out", type=Path, default=HERE / "results.json")
+    opts = parser.parse_args(argv)
+    start = time.perf_counter()
+    quick = opts.quick
+
+    results = {"quick": quick, "machine": machine_info()}
+    log(f"machine: {results['machine']}")
+    results["fast_path"] = {
+        "solver": "Tsit5", "step_s": 1.0 / fp.STEPS_PER_SECOND,
+        "steps": int(round(fp.T1 * fp.STEPS_PER_SECOND)), "formulation": "momentum",
+        "saved": "the 9 indicator signals at the 1 ms save times (save_fn)",
+        "mass_structure": "detected (memjax.shimmy.integrated_system)"}
+
+    results["numpy_equations_max_rel_diff"] = check_numpy_equations()
+    log(f"hand-written NumPy accelerations vs memjax: max rel diff "
+        f"{results['numpy_equations_max_rel_diff']:.1e}")
+    assert results["numpy_equations_max_rel_diff"] < 1e-10
+
+    sizes = [1, 16, 64] if quick else [1, 16, 64, 256, 1024, 4096]
+
+    def repeats_for(size):
+        if size >= 4096:
+            return 1, False
+        return (2, True) if size >= 1024 or quick else (3, True)
+
+    log("pulse curve (fast path):")
+    curve, compile_s, fast_b1 = pulse_curve(sizes, repeats_for)
+    best = max(curve, key=curve.get)
+    results.update(pulse_curve={str(k): v for k, v in curve.items()},
+                   pulse_curve_compile_s={str(k): v for k, v in compile_s.items()},
+                   pulse_sims_per_s=curve[best], pulse_best_batch=best,
+                   compile_s_forward=compile_s[best])
+
+    log("accuracy (PTP indicators vs adaptive rtol 1e-9):")
+    acc = accuracy(fast_b1)
+    results["accuracy"] = acc
+    log(f"  fast path max rel diff {acc['fast_path_max_rel_diff']:.2e} "
+        f"({acc['fast_path_worst_indicator']}); adaptive rtol 1e-6 "
+        f"{acc['adaptive_rtol1e-6_max_rel_diff']:.2e}")
+
+    size = 16 if quick else 256
+    results["adaptive_rtol1e-6"] = adaptive_throughput(size, repeats=1 if quick else 2)
+    log(f"  adaptive rtol 1e-6, batch {size}: "
+        f"{results['adaptive_rtol1e-6']['sims_per_s']:.1f} sims/s")
+
+    if not quick:
+        results["layout_default_xla"] = default_layout(256)
+        layout = results["layout_default_xla"]
+        log(f"  default XLA layout (1 device, threaded), batch 256: "
+            f"{layout.get('sims_per_s', float('nan')):.1f} sims/s "
+            f"(this run: {curve.get(256, float('nan')):.1f})")
+
+    log("scipy RK45 baseline:")
+    results["scipy"] = scipy_pulse(repeats=2 if quick else 3)
+    ref_nominal = np.array([acc["reference_ptp_nominal"][k] for k in INDICATORS])
+    results["scipy"]["ptp_max_rel_diff"] = max_rel(
+        [results["scipy"]["ptp"][k] for k in INDICATORS], ref_nominal)
+    results["scipy_pulse_sims_per_s"] = results["scipy"]["sims_per_s"]
+    results["speedup_vs_scipy"] = results["pulse_sims_per_s"] / results["scipy_pulse_sims_per_s"]
+    log(f"  {results['scipy_pulse_sims_per_s']:.2f} sims/s, speedup "
+        f"{results['speedup_vs_scipy']:.1f}x")
+
+    log("random road (10 s, class B, 20 m/s):")
+    size = 4 if quick else 64
+    results["random"] = random_throughput(size, repeats=1, duration=2.0 if quick else 10.0,
+                                          accuracy_check=not quick)
+    results["random_sims_per_s"] = results["random"]["sims_per_s"]
+    log(f"  batch {size}: {results['random_sims_per_s']:.2f} sims/s "
+        f"({results['random']['members_reaching_t1']}/{size} reached t1)")
+
+    log("derivatives (RMS body acceleration w.r.t. D, P_h, r_h):")
+    size = 2 if quick else 16
+    results["derivatives"] = derivatives(size, repeats=1 if quick else 2)
+    d = results["derivatives"]
+    results.update(grad_over_forward=d["grad_over_forward"],
+                   jacfwd_over_forward=d["jacfwd_over_forward"],
+                   compile_s_grad=d["compile_s_grad"])
+    log(f"  grad/forward {d['grad_over_forward']:.2f}, jacfwd/forward "
+        f"{d['jacfwd_over_forward']:.2f}, compile grad {d['compile_s_grad']:.1f} s")
+
+    results["peak_rss_mb"] = peak_rss_mb()
+    results["wall_s"] = time.perf_counter() - start
+    results["targets"] = verdicts(results)
+    opts.out.write_text(json.dumps(results, indent=2, default=float) + "\n")
+    log("")
+    log(table(results))
+    log(f"\nwrote {opts.out}")
+    return results
+
+
+if __name__ == "__main__":
+    main()
