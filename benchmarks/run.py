@@ -26,9 +26,14 @@ Prints a table and writes ``benchmarks/results.json`` (``--out`` to change). Wha
   ``jit(...).lower(...).compile()``) of the batched forward (at the best batch size) and
   gradient programs.
 
-Times are wall-clock with ``jax.block_until_ready``; compilation is excluded from the run
-times, and each run time is the best of a few repeats after one warm-up run (one repeat and no
-warm-up for the largest batch, which is compiled ahead of time).
+Times are wall-clock with ``jax.block_until_ready``. Every program is compiled ahead of time,
+so no run time contains compilation; batches up to 256 take the best of 2-3 runs after a
+warm-up run, the longer runs (batch 1024 and 4096, random road, derivatives) one run each.
+The machine is shared: the load average at the start and end is recorded with the results.
+
+Batch layout: run as a script, this sets ``XLA_FLAGS`` (unless already set) to one
+single-threaded XLA CPU device per core and splits each batch across them (see
+``LAYOUT_FLAGS``); ``layout_default_xla`` measures batch 256 with XLA's defaults.
 """
 
 from __future__ import annotations
@@ -249,18 +254,19 @@ def random_throughput(size: int, repeats: int, duration: float = 10.0,
     run = jax.jit(lambda keys: jax.vmap(lambda k: one(k, steps))(keys))
     keys = shard(jax.random.split(jax.random.key(0), size), size)
     exe, c = compiled(run, keys)
-    t, (rms_fast, status, t_final) = timed(exe, keys, repeats=repeats)
+    t, (rms_fast, status, t_final) = timed(exe, keys, repeats=repeats, warmup=False)
     out = {"batch": size, "sims_per_s": size / t, "compile_s": c, "step_s": 1e-3,
            "members_reaching_t1": int(np.sum(np.asarray(status) == 0)),
            "mean_t_final_s": float(np.mean(np.asarray(t_final)))}
     if accuracy_check:
-        # RMS indicators of one road at 1 ms steps against 0.25 ms steps (same road grid).
+        # RMS indicators of one road at 1 ms steps against 0.5 ms steps (same road grid;
+        # simulate_shimmy's default).
         first = int(np.argmax(np.asarray(status) == 0))  # a member that reached t1
-        fine = jax.jit(lambda k: jax.vmap(lambda kk: one(kk, 4 * steps))(k))
+        fine = jax.jit(lambda k: jax.vmap(lambda kk: one(kk, 2 * steps))(k))
         rms_fine, st_fine, _ = fine(jax.device_put(keys[first:first + 1], jax.devices()[0]))
         ok = int(status[first]) == 0 and int(st_fine[0]) == 0
-        out["rms_rel_diff_vs_quarter_step"] = (max_rel(rms_fast[first], rms_fine[0]) if ok
-                                               else None)
+        out["rms_rel_diff_vs_half_step"] = (max_rel(rms_fast[first], rms_fine[0]) if ok
+                                            else None)
     return out
 
 
@@ -280,10 +286,10 @@ def default_layout(size: int) -> dict | None:
         return {"batch": size, "error": repr(err)}
 
 
-def curve_point(size: int, repeats: int = 2) -> float:
+def curve_point(size: int, repeats: int = 1) -> float:
     batch = shard(fp.batch_params(*fp.sweep_grid(size)), size)
     exe, _ = compiled(fp.pulse_ptp, batch, kind="fast")
-    t, _ = timed(exe, batch, repeats=repeats)
+    t, _ = timed(exe, batch, repeats=repeats, warmup=False)
     return size / t
 
 
@@ -331,7 +337,7 @@ def derivatives(size: int, repeats: int) -> dict:
     m_b, theta0 = fp.sweep_grid(size)
     mi = ShimmyParams().meminerter
     geometry = jnp.broadcast_to(jnp.stack([mi.D, mi.P_h, mi.r_h]), (size, 3))
-    geometry, m_b, theta0 = shard((geometry, m_b, theta0), size)
+    # Unsharded: a small batch, and jacfwd's tangent batch partitioned badly over devices.
     # Reverse mode stores the solver state at every step (a few kB per run) instead of the
     # default recursive checkpointing, which recomputes steps: measured 5.7 -> 4.0 x forward.
     steps = fp.solve_options("fast")["steps"]
@@ -347,9 +353,10 @@ def derivatives(size: int, repeats: int) -> dict:
     f_exe, out["compile_s_forward"] = compiled(forward, geometry, m_b, theta0)
     g_exe, out["compile_s_grad"] = compiled(grad, geometry, m_b, theta0)
     j_exe, out["compile_s_jacfwd"] = compiled(jacfwd, geometry, m_b, theta0)
-    t_f, _ = timed(f_exe, geometry, m_b, theta0, repeats=repeats)
-    t_g, (value, g) = timed(g_exe, geometry, m_b, theta0, repeats=repeats)
-    t_j, jf = timed(j_exe, geometry, m_b, theta0, repeats=repeats)
+    # Compiled ahead of time: one timed run each, no warm-up (the runs take seconds).
+    t_f, _ = timed(f_exe, geometry, m_b, theta0, repeats=repeats, warmup=False)
+    t_g, (value, g) = timed(g_exe, geometry, m_b, theta0, repeats=repeats, warmup=False)
+    t_j, jf = timed(j_exe, geometry, m_b, theta0, repeats=repeats, warmup=False)
     out.update(forward_s=t_f, grad_s=t_g, jacfwd_s=t_j, grad_over_forward=t_g / t_f,
                jacfwd_over_forward=t_j / t_f,
                grad_vs_jacfwd_max_rel_diff=max_rel(g[0], jf[0]),
@@ -427,9 +434,13 @@ def main(argv=None) -> dict:
     sizes = [1, 16, 64] if quick else [1, 16, 64, 256, 1024, 4096]
 
     def repeats_for(size):
-        if size >= 4096:
+        # (repeats, warm-up run). Every program is compiled ahead of time, so a first run
+        # carries no compilation; the two largest batches (0.5-4 min a run) get one run.
+        if size >= 1024:
             return 1, False
-        return (2, True) if size >= 1024 or quick else (3, True)
+        if size >= 256 or quick:
+            return 2, True
+        return 3, True
 
     log("pulse curve (fast path):")
     curve, compile_s, fast_b1 = pulse_curve(sizes, repeats_for)
@@ -477,8 +488,8 @@ def main(argv=None) -> dict:
         f"({results['random']['members_reaching_t1']}/{size} reached t1)")
 
     log("derivatives (RMS body acceleration w.r.t. D, P_h, r_h):")
-    size = 2 if quick else 16
-    results["derivatives"] = derivatives(size, repeats=1 if quick else 2)
+    size = 2 if quick else 8
+    results["derivatives"] = derivatives(size, repeats=1)
     d = results["derivatives"]
     results.update(grad_over_forward=d["grad_over_forward"],
                    jacfwd_over_forward=d["jacfwd_over_forward"],
@@ -487,6 +498,7 @@ def main(argv=None) -> dict:
         f"{d['jacfwd_over_forward']:.2f}, compile grad {d['compile_s_grad']:.1f} s")
 
     results["peak_rss_mb"] = peak_rss_mb()
+    results["machine"]["load_average_at_end"] = [round(v, 2) for v in os.getloadavg()]
     results["wall_s"] = time.perf_counter() - start
     results["targets"] = verdicts(results)
     opts.out.write_text(json.dumps(results, indent=2, default=float) + "\n")

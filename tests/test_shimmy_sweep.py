@@ -46,8 +46,8 @@ SHORT = functools.partial(shimmy_member, duration=1.0, segment=0.25)
 SINGLE = jax.jit(SHORT)
 CHUNK = 6
 # Road classes B and D: at 30 m/s on class D the mem-inerter runs into its stroke limit w/2
-# within the first second (5 of the 16 members fail on the stroke constraint); the others run
-# to the end.
+# within the first second (2 of the 16 members fail on the stroke constraint, a third comes
+# within 5 % of it); the others run to the end.
 GRID = Grid(load=[0.0, 1.0], speed=[10.0, 30.0], road_class=[1, 3], seed=[0, 1])
 
 
@@ -141,7 +141,8 @@ def test_short_sweep_equals_loop_of_single_runs(short_sweep):
     assert ds.sizes == dict(zip(GRID.dims, GRID.shape))
     assert ds.attrs["n_chunks"] == 3 and ds.attrs["chunks_computed"] == 3
     report = _compare_with_loop(ds, GRID, SINGLE)
-    print(f"\n[members, largest relative deviation from the loop]: {report}")
+    print(f"\n[members, largest relative deviation, largest end-time difference]: {report}; "
+          f"{int(ds['failed'].sum())} failed")
     assert report["stable"][0] >= 10
     failed = ds["failed"].values
     assert 0 < failed.sum() < GRID.size
@@ -222,10 +223,11 @@ def test_full_sweep_equals_loop_of_single_runs():
     for name in OUTPUTS:
         assert np.all(np.isfinite(ds[name].values)), name
     # The class B road is the class A road of the same seed scaled by 2 (4× G_q): in a linear
-    # model the RMS body acceleration would double exactly.
-    both = ~ds["failed"].sel(road_class=0).values & ~ds["failed"].sel(road_class=1).values
+    # model the RMS body acceleration would double exactly (runs well inside the stroke only).
+    inside = ~ds["failed"] & (ds["peak_stroke"] < 0.9 * max_stroke)
+    both = (inside.sel(road_class=0) & inside.sel(road_class=1)).values
     ratio = (ds["BA"].sel(road_class=1) / ds["BA"].sel(road_class=0)).values[both]
-    assert both.sum() >= 30 and np.all((ratio > 1.5) & (ratio < 2.7)), ratio
+    assert both.sum() >= 20 and np.all((ratio > 1.8) & (ratio < 2.3)), ratio
 
 
 # --- derivatives with respect to the geometry (slow: compilations of 40-100 s each) ----------
