@@ -6,10 +6,13 @@ model-specific is written out. What makes it fast is only how the solve is set u
 
 - **Fixed steps** (``steps=``, ``diffrax.StepTo``): ``Tsit5`` with a 2 ms step, the largest that
   keeps every PTP indicator within 1e-6 relative of the adaptive ``rtol = 1e-9`` reference
-  (measured; ``benchmarks/run.py`` records it). Adaptive ``rtol = 1e-6`` is cheaper per run
-  but misses by ~6e-4 on the body acceleration, whose PTP is sensitive to the error control
-  on the momentum-level state. Fixed steps also make a vmapped batch march in exact lockstep:
-  no member waits for a slower one.
+  (measured over no to full load and initial angles 0.01-0.03 rad: 6.5e-7 to 7.8e-7; 2.08 ms
+  gives 1.1e-6, 2.5 ms 4.5e-6, and at 4 ms the stiff node mode, up to ~1000/s at large
+  strokes, is unstable). Adaptive ``rtol = 1e-6, atol = 1e-9`` takes ~1000 steps but misses
+  by ~6e-4 on the body acceleration; tighter adaptive settings with 1300-2000 steps still
+  missed by 3e-6 to 2e-5 on some of those cases: the error control does not see the
+  interpolation to the 1 ms grid or the indicators' sensitivity. Fixed steps also make a
+  vmapped batch march in exact lockstep: no member waits for a slower one.
 - **Save only what the indicators need** (``save_fn=``): the nine indicator signals (two of
   them accelerations) are evaluated inside the solve at the 1 ms save times, instead of
   keeping the 29-component state and evaluating the accelerations in a second pass.
