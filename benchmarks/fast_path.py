@@ -1,8 +1,15 @@
 """The fast path for batched shimmy pulse runs, and the reference it is checked against.
 
-Everything here calls :func:`memjax.simulate` on the model of :mod:`memjax.shimmy`, whose
-equations of motion memjax derives from the integrated Lagrangian L̄ by autodiff; nothing
-model-specific is written out. What makes it fast is only how the solve is set up:
+Everything here calls :func:`memjax.simulate_batch` or :func:`memjax.simulate` on the model of
+:mod:`memjax.shimmy`, whose equations of motion memjax derives from the integrated Lagrangian
+L̄ by autodiff; nothing model-specific is written out. What makes it fast is only how the
+solve is set up:
+
+- **Lockstep** (:func:`memjax.simulate_batch`): one solve over the whole batch, the batch as
+  the trailing axis of every array, the derived vector field evaluated as element-wise
+  operations on batch vectors, the Runge-Kutta stages unrolled (``memjax.Unrolled``). The
+  ``"fast_vmap"`` kind is the same method as ``jax.vmap`` of :func:`memjax.simulate`, kept for
+  comparison.
 
 - **Fixed steps** (``steps=``, ``diffrax.StepTo``): ``Tsit5`` with a 2 ms step, the largest that
   keeps every PTP indicator within 1e-6 relative of the adaptive ``rtol = 1e-9`` reference
@@ -83,16 +90,17 @@ def rms(signal, valid):
 
 
 def solve_options(kind: str, t1: float = T1) -> dict:
-    """Keyword arguments of :func:`memjax.simulate` for ``"fast"``, ``"adaptive"`` (rtol 1e-6)
-    or ``"reference"`` (rtol 1e-9)."""
-    if kind == "fast":
+    """Keyword arguments of :func:`memjax.simulate` for ``"fast"``/``"fast_vmap"`` (fixed 2 ms
+    steps), ``"adaptive"`` (rtol 1e-6) or ``"reference"`` (rtol 1e-9)."""
+    if kind in ("fast", "fast_vmap"):
         return dict(solver=diffrax.Tsit5(), steps=int(round(t1 * STEPS_PER_SECOND)))
     if kind == "adaptive":
         return dict(solver=diffrax.Tsit5(), rtol=ADAPTIVE_TOLS[0], atol=ADAPTIVE_TOLS[1])
     if kind == "reference":
         return dict(solver=diffrax.Tsit5(), rtol=REFERENCE_TOLS[0], atol=REFERENCE_TOLS[1],
                     max_steps=200_000)
-    raise ValueError(f"kind must be 'fast', 'adaptive' or 'reference' (got {kind!r})")
+    raise ValueError(f"kind must be 'fast', 'fast_vmap', 'adaptive' or 'reference' "
+                     f"(got {kind!r})")
 
 
 def pulse_run(params: ShimmyParams, kind: str = "fast", t1: float = T1, adjoint=None):
@@ -103,10 +111,26 @@ def pulse_run(params: ShimmyParams, kind: str = "fast", t1: float = T1, adjoint=
                            **solve_options(kind, t1))
 
 
+def pulse_batch(params: ShimmyParams, t1: float = T1, save_fn=None, adjoint=None):
+    """A batch of pulse runs in lockstep (:func:`memjax.simulate_batch`, fixed 2 ms steps),
+    saving ``save_fn`` (default the nine indicator signals) at the 1 ms save times."""
+    roads = jax.vmap(pulse_road)(params)
+    states = jax.vmap(initial_state)(params)
+    return memjax.simulate_batch(
+        integrated_system(), states, (params, roads), t1=t1, ts=save_times(t1),
+        steps=int(round(t1 * STEPS_PER_SECOND)), solver=diffrax.Tsit5(),
+        save_fn=indicator_signals if save_fn is None else save_fn, adjoint=adjoint)
+
+
 @functools.partial(jax.jit, static_argnames=("kind", "t1"))
 def pulse_ptp(params: ShimmyParams, kind: str = "fast", t1: float = T1):
     """PTP indicators ``(B, 9)`` and status ``(B,)`` of a batch of pulse runs; `params` has a
-    leading batch axis on every array leaf (see :func:`batch_params`)."""
+    leading batch axis on every array leaf (see :func:`batch_params`). ``kind="fast"`` runs
+    the batch in lockstep (:func:`pulse_batch`); the other kinds are ``jax.vmap`` of
+    :func:`pulse_run`."""
+    if kind == "fast":
+        sol = pulse_batch(params, t1)
+        return jax.vmap(ptp)(sol.saved, sol.valid), sol.status
 
     def one(p):
         sol = pulse_run(p, kind, t1)

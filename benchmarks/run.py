@@ -7,10 +7,12 @@ Prints a table and writes ``benchmarks/results.json`` (``--out`` to change). Wha
 (all float64, one process, the ratios from timings taken in the same run):
 
 - ``pulse_curve``: pulse runs per second (5 s pulse, v = 10 m/s, integrated method) for batch
-  sizes 1 ... 4096, one ``jax.vmap`` over parameter variations (sprung mass 600-960 kg, i.e. no
-  to full load, and initial shimmy angle 0.01-0.03 rad), each run ending with its nine PTP
-  indicators. The fast path of ``benchmarks/fast_path.py`` (fixed 2 ms Tsit5 steps, only the
-  indicator signals saved); ``pulse_sims_per_s`` is the best batch size.
+  sizes 1 ... 4096 over parameter variations (sprung mass 600-960 kg, i.e. no to full load,
+  and initial shimmy angle 0.01-0.03 rad), each run ending with its nine PTP indicators. The
+  fast path of ``benchmarks/fast_path.py``: fixed 2 ms Tsit5 steps, the batch in lockstep
+  (``memjax.simulate_batch``), only the indicator signals saved; ``pulse_sims_per_s`` is the
+  best batch size. ``pulse_vmap_256`` is the same method as ``jax.vmap`` of
+  ``memjax.simulate`` at batch 256, in the same run.
 - ``accuracy``: the fast path's PTP indicators against the adaptive Tsit5 reference at
   rtol 1e-9 / atol 1e-12, on the nominal case and four corners of the sweep (max relative
   difference); the same for adaptive rtol 1e-6 and for SciPy.
@@ -20,8 +22,10 @@ Prints a table and writes ``benchmarks/results.json`` (``--out`` to change). Wha
   the NumPy equations of ``benchmarks/shimmy_numpy.py``; first checked to give memjax's
   accelerations at random states to 1e-10.
 - ``grad_over_forward``: reverse-mode gradient of the RMS body acceleration with respect to
-  the mem-inerter geometry (D, P_h, r_h), batched, over the time of the same batched forward
-  run; ``jacfwd_over_forward`` the same with ``jax.jacfwd`` and ``diffrax.ForwardMode()``.
+  the mem-inerter geometry (D, P_h, r_h) of every member of a lockstep batch, over the time of
+  the same forward run; ``jacfwd_over_forward`` the same with ``jax.jacfwd`` and
+  ``diffrax.ForwardMode()``. ``derivatives_vmap`` the same for ``jax.vmap`` of
+  ``memjax.simulate``.
 - ``compile_s_forward``, ``compile_s_grad``: tracing + XLA compilation (ahead of time,
   ``jit(...).lower(...).compile()``) of the batched forward (at the best batch size) and
   gradient programs.
@@ -242,25 +246,38 @@ def random_throughput(size: int, repeats: int, duration: float = 10.0,
     ts = fp.save_times(duration)
     steps = int(round(duration / 1e-3))
 
+    def rms(sol):
+        valid = sol.valid[..., None]
+        return (jnp.sqrt(jnp.sum(jnp.where(valid, sol.saved**2, 0.0), axis=-2)
+                         / jnp.sum(valid, axis=-2)))
+
     def one(key, steps):
         road = random_road(key, "B", params=params, duration=duration)
         sol = memjax.simulate(integrated_system(), initial_state(params), (params, road),
                               t1=duration, ts=ts, steps=steps, save_fn=fp.indicator_signals)
-        valid = sol.valid
-        values = jnp.sqrt(jnp.sum(jnp.where(valid[:, None], sol.saved**2, 0.0), axis=0)
-                          / jnp.sum(valid))
-        return values, sol.status, sol.t_final
+        return rms(sol), sol.status, sol.t_final
 
-    run = jax.jit(lambda keys: jax.vmap(lambda k: one(k, steps))(keys))
+    def lockstep(keys):
+        # The fast path: the whole batch in lockstep, one road realisation per member.
+        roads = jax.vmap(lambda k: random_road(k, "B", params=params, duration=duration))(keys)
+        batch = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (size,) + a.shape),
+                                       params)
+        states = jax.vmap(initial_state)(batch)
+        sol = memjax.simulate_batch(integrated_system(), states, (batch, roads), t1=duration,
+                                    ts=ts, steps=steps, save_fn=fp.indicator_signals)
+        return rms(sol), sol.status, sol.t_final
+
+    run = jax.jit(lockstep)
     keys = shard(jax.random.split(jax.random.key(0), size), size)
     exe, c = compiled(run, keys)
     t, (rms_fast, status, t_final) = timed(exe, keys, repeats=repeats, warmup=False)
     out = {"batch": size, "sims_per_s": size / t, "compile_s": c, "step_s": 1e-3,
+           "layout": "lockstep (memjax.simulate_batch)",
            "members_reaching_t1": int(np.sum(np.asarray(status) == 0)),
            "mean_t_final_s": float(np.mean(np.asarray(t_final)))}
     if accuracy_check:
         # RMS indicators of one road at 1 ms steps against 0.5 ms steps (same road grid;
-        # simulate_shimmy's default).
+        # simulate_shimmy's default), the latter by jax.vmap(simulate).
         first = int(np.argmax(np.asarray(status) == 0))  # a member that reached t1
         fine = jax.jit(lambda k: jax.vmap(lambda kk: one(kk, 2 * steps))(k))
         rms_fine, st_fine, _ = fine(jax.device_put(keys[first:first + 1], jax.devices()[0]))
@@ -333,6 +350,57 @@ def _ba_signal(t, state, args):
     return integrated_system().accelerations(t, state, args)[ZB]
 
 
+def _batch_params_geometry(geometry, m_b, theta0):
+    p = fp.batch_params(m_b, theta0)
+    return eqx.tree_at(lambda q: (q.meminerter.D, q.meminerter.P_h, q.meminerter.r_h), p,
+                       (geometry[:, 0], geometry[:, 1], geometry[:, 2]))
+
+
+def _rms_ba_lockstep(geometry, m_b, theta0, adjoint=None):
+    """RMS body acceleration ``(B,)`` of a lockstep batch of fast-path pulse runs."""
+    sol = fp.pulse_batch(_batch_params_geometry(geometry, m_b, theta0), save_fn=_ba_signal,
+                         adjoint=adjoint)
+    return jax.vmap(fp.rms)(sol.saved, sol.valid)
+
+
+def derivatives_lockstep(size: int, repeats: int) -> dict:
+    """Forward, reverse-mode gradient and forward-mode Jacobian of the RMS body acceleration
+    with respect to (D, P_h, r_h) of every member of a lockstep batch. Members are
+    independent, so the gradient of the batch sum is every member's gradient."""
+    m_b, theta0 = fp.sweep_grid(size)
+    mi = ShimmyParams().meminerter
+    geometry = jnp.broadcast_to(jnp.stack([mi.D, mi.P_h, mi.r_h]), (size, 3))
+    steps = fp.solve_options("fast")["steps"]
+    adjoint = diffrax.RecursiveCheckpointAdjoint(checkpoints=steps + 1)
+    forward = jax.jit(_rms_ba_lockstep)
+    grad = jax.jit(jax.value_and_grad(lambda g, m, th: jnp.sum(_rms_ba_lockstep(g, m, th,
+                                                                               adjoint))))
+    # jacfwd over the 3 geometry parameters, the same for every member: one tangent each.
+    def jac(g, m, th):
+        def of(g3):
+            return _rms_ba_lockstep(jnp.broadcast_to(g3, (size, 3)), m, th,
+                                    adjoint=diffrax.ForwardMode())
+        return jax.jacfwd(of)(g[0])
+
+    jacfwd = jax.jit(jac)
+    out = {"batch": size, "layout": "lockstep (memjax.simulate_batch)",
+           "scalar": "RMS body acceleration over the 5 s pulse (fast path)",
+           "wrt": ["meminerter.D", "meminerter.P_h", "meminerter.r_h"],
+           "reverse_adjoint": f"RecursiveCheckpointAdjoint(checkpoints={steps + 1})",
+           "forward_adjoint": "ForwardMode"}
+    f_exe, out["compile_s_forward"] = compiled(forward, geometry, m_b, theta0)
+    g_exe, out["compile_s_grad"] = compiled(grad, geometry, m_b, theta0)
+    j_exe, out["compile_s_jacfwd"] = compiled(jacfwd, geometry, m_b, theta0)
+    t_f, value = timed(f_exe, geometry, m_b, theta0, repeats=repeats, warmup=False)
+    t_g, (_, g) = timed(g_exe, geometry, m_b, theta0, repeats=repeats, warmup=False)
+    t_j, jf = timed(j_exe, geometry, m_b, theta0, repeats=repeats, warmup=False)
+    out.update(forward_s=t_f, grad_s=t_g, jacfwd_s=t_j, grad_over_forward=t_g / t_f,
+               jacfwd_over_forward=t_j / t_f,
+               grad_vs_jacfwd_max_rel_diff=max_rel(g[0], jf[0]),
+               example_value=float(value[0]), example_grad=np.asarray(g[0]).tolist())
+    return out
+
+
 def derivatives(size: int, repeats: int) -> dict:
     m_b, theta0 = fp.sweep_grid(size)
     mi = ShimmyParams().meminerter
@@ -384,13 +452,16 @@ def table(results: dict) -> str:
                                           f"(batch {results['pulse_best_batch']})"),
             ("pulse curve sims/s", ", ".join(f"{k}: {v:.1f}"
                                              for k, v in results["pulse_curve"].items())),
+            ("jax.vmap(simulate) sims/s", f"{results['pulse_vmap']['sims_per_s']:.1f} "
+                                          f"(batch {results['pulse_vmap']['batch']})"),
             ("adaptive rtol 1e-6 sims/s", f"{results['adaptive_rtol1e-6']['sims_per_s']:.1f} "
                                           f"(batch {results['adaptive_rtol1e-6']['batch']})"),
             ("random road sims/s", f"{results['random_sims_per_s']:.2f} "
                                    f"(batch {results['random']['batch']})"),
             ("scipy RK45 pulse sims/s", f"{results['scipy_pulse_sims_per_s']:.2f}"),
             ("speedup vs scipy", f"{results['speedup_vs_scipy']:.1f}x"),
-            ("grad / forward", f"{results['grad_over_forward']:.2f}"),
+            ("grad / forward", f"{results['grad_over_forward']:.2f} (vmap path "
+                               f"{results['derivatives_vmap']['grad_over_forward']:.2f})"),
             ("jacfwd / forward", f"{results['jacfwd_over_forward']:.2f}"),
             ("compile forward / grad [s]", f"{results['compile_s_forward']:.1f} / "
                                            f"{results['compile_s_grad']:.1f}"),
@@ -450,6 +521,17 @@ def main(argv=None) -> dict:
                    pulse_sims_per_s=curve[best], pulse_best_batch=best,
                    compile_s_forward=compile_s[best])
 
+    size = 16 if quick else 256
+    batch = shard(fp.batch_params(*fp.sweep_grid(size)), size)
+    exe, c = compiled(fp.pulse_ptp, batch, kind="fast_vmap")
+    t, (ptp_vmap, status) = timed(exe, batch, repeats=1, warmup=True)
+    ptp_lock, _ = fp.pulse_ptp(batch, kind="fast")
+    results["pulse_vmap"] = {"batch": size, "sims_per_s": size / t, "compile_s": c,
+                             "lockstep_sims_per_s": curve.get(size),
+                             "max_rel_diff_lockstep_vs_vmap": max_rel(ptp_lock, ptp_vmap)}
+    log(f"  jax.vmap(simulate), batch {size}: {size / t:.1f} sims/s; lockstep vs vmap PTP "
+        f"max rel diff {results['pulse_vmap']['max_rel_diff_lockstep_vs_vmap']:.1e}")
+
     log("accuracy (PTP indicators vs adaptive rtol 1e-9):")
     acc = accuracy(fast_b1)
     results["accuracy"] = acc
@@ -489,7 +571,10 @@ def main(argv=None) -> dict:
 
     log("derivatives (RMS body acceleration w.r.t. D, P_h, r_h):")
     size = 2 if quick else 8
-    results["derivatives"] = derivatives(size, repeats=1)
+    results["derivatives_vmap"] = derivatives(size, repeats=1)
+    log(f"  jax.vmap(simulate): grad/forward "
+        f"{results['derivatives_vmap']['grad_over_forward']:.2f}")
+    results["derivatives"] = derivatives_lockstep(size, repeats=1)
     d = results["derivatives"]
     results.update(grad_over_forward=d["grad_over_forward"],
                    jacfwd_over_forward=d["jacfwd_over_forward"],

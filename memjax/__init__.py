@@ -13,6 +13,8 @@ _jax.config.update("jax_enable_x64", True)
 from . import elements as elements  # noqa: E402
 from . import shimmy as shimmy  # noqa: E402
 from . import sweep as sweep  # noqa: E402
+from ._batch import simulate_batch as simulate_batch  # noqa: E402
+from ._elementwise import elementwise_batch as elementwise_batch  # noqa: E402
 from ._selfadjoint import SelfAdjointReport as SelfAdjointReport  # noqa: E402
 from ._selfadjoint import check_self_adjoint as check_self_adjoint  # noqa: E402
 from ._simulate import Solution as Solution  # noqa: E402
@@ -23,5 +25,6 @@ from ._system import ClassicalLagrangian as ClassicalLagrangian  # noqa: E402
 from ._system import IntegratedLagrangian as IntegratedLagrangian  # noqa: E402
 from ._system import State as State  # noqa: E402
 from ._system import euler_lagrange_parts as euler_lagrange_parts  # noqa: E402
+from ._unrolled import Unrolled as Unrolled  # noqa: E402
 
 __version__ = "0.1.0"

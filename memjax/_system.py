@@ -287,9 +287,14 @@ class ClassicalLagrangian(AbstractLagrangianSystem):
         return State(x=x, v=v, aux=aux), jnp.asarray(True)
 
     def ode_rhs(self, t, y, args, formulation: str):
+        return self._rhs_and_state(t, y, args, formulation)[:2]
+
+    def _rhs_and_state(self, t, y, args, formulation: str):
+        """``(ẏ, ok, state)``: the ODE right-hand side, whether its linear solve succeeded, and
+        the state it was evaluated at."""
         state, _ = self.from_ode(t, y, args, formulation)
         a, ok = self._accelerations_ok(t, state, args)
-        return (state.v, a, self.aux_derivative(t, state, args)), ok
+        return (state.v, a, self.aux_derivative(t, state, args)), ok, state
 
 
 class IntegratedLagrangian(AbstractLagrangianSystem):
@@ -353,12 +358,17 @@ class IntegratedLagrangian(AbstractLagrangianSystem):
         return State(x=x, v=v, aux=aux, zeta=zeta), ok
 
     def ode_rhs(self, t, y, args, formulation: str):
+        return self._rhs_and_state(t, y, args, formulation)[:2]
+
+    def _rhs_and_state(self, t, y, args, formulation: str):
+        """``(ẏ, ok, state)``: the ODE right-hand side, whether its linear solve succeeded, and
+        the state it was evaluated at."""
         state, ok = self.from_ode(t, y, args, formulation)
         if formulation == "momentum":
             third = self.generalized_forces(t, state, args)
         else:
             third, ok = self._accelerations_ok(t, state, args)
-        return (state.x, state.v, third, self.aux_derivative(t, state, args)), ok
+        return (state.x, state.v, third, self.aux_derivative(t, state, args)), ok, state
 
 
 def as_constraints(constraints: Mapping[str, Callable] | None) -> tuple[tuple[str, Callable], ...]:

@@ -1,0 +1,197 @@
+"""The lockstep batch path (``memjax.simulate_batch``) and what it is built from.
+
+Each piece is compared with the path it replaces, evaluated independently: ``jax.vmap`` of the
+same function (for :func:`memjax.elementwise_batch`), diffrax's own ``Tsit5`` (for
+:class:`memjax.Unrolled`), and ``jax.vmap`` of :func:`memjax.simulate` with the same steps (for
+:func:`memjax.simulate_batch`), including a member that fails and gradients.
+"""
+
+import diffrax
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import memjax
+from memjax import IntegratedLagrangian, elementwise_batch, simulate, simulate_batch
+from memjax.elements import FluidMemInerter
+
+B = 5
+
+
+def _member(x, m, table, t):
+    """A function that uses what a derived vector field uses: indexing with an index array
+    (gather) and its transpose (scatter-add, through jax.grad), .at[].set, a small matrix
+    product, a diagonal (platform-dependent lowering), reductions, padding, a data-dependent
+    branch, a sort (no element-wise rule: the fallback) and a large table looked up at a traced
+    time (kept whole)."""
+    def energy(y):
+        pair = y[jnp.array([0, 2])]
+        return jnp.sum(pair**2 * m[0, 0]) + jnp.sin(y[1]) * y[3] + (m @ y[:3]) @ y[:3]
+
+    g = jax.grad(energy)(x)
+    q = jnp.zeros(4).at[1].set(g[0] * 2.0).at[3].set(jnp.max(x))
+    branch = jax.lax.cond(x[0] > 0, lambda: jnp.exp(x[1]), lambda: jnp.cos(x[1]))
+    padded = jnp.pad(x[:2], (1, 2), constant_values=0.5)
+    lookup = jnp.interp(t, jnp.linspace(0.0, 1.0, table.shape[0]), table)
+    return {"g": g + q, "diag": jnp.diagonal(m) * jnp.prod(x[:2]), "branch": branch,
+            "padded": padded, "sorted": jnp.sort(x), "lookup": lookup * x[2],
+            "flag": jnp.all(x < 10.0)}
+
+
+@pytest.fixture(scope="module")
+def member_inputs():
+    rng = np.random.default_rng(0)
+    x = jnp.asarray(rng.normal(size=(B, 4)))
+    m = jnp.asarray(rng.normal(size=(B, 3, 3)))
+    table = jnp.asarray(rng.normal(size=(B, 300)))  # > 256 elements: stays a whole array
+    return x, m, table
+
+
+def test_elementwise_batch_equals_vmap(member_inputs):
+    x, m, table = member_inputs
+    t = jnp.asarray(0.37)
+    expected = jax.vmap(_member, in_axes=(0, 0, 0, None))(x, m, table, t)
+    batched = elementwise_batch(_member, x[0], m[0], table[0], t)
+    got = jax.jit(lambda *a: batched(B, *a))(x.T, jnp.moveaxis(m, 0, -1), table.T, t)
+    for key, value in expected.items():
+        np.testing.assert_allclose(np.moveaxis(np.asarray(got[key]), -1, 0), value,
+                                   rtol=1e-14, atol=1e-14, err_msg=key)
+    # Signs of x[0] differ across members, so both branches of the cond are exercised.
+    assert 0 < int(np.sum(np.asarray(x[:, 0]) > 0)) < B
+
+
+def test_elementwise_batch_rejects_wrong_shapes(member_inputs):
+    x, m, table = member_inputs
+    batched = elementwise_batch(_member, x[0], m[0], table[0], 0.0)
+    with pytest.raises(ValueError, match="trailing batch axis"):
+        batched(B, x, jnp.moveaxis(m, 0, -1), table.T, 0.0)  # x with a leading batch axis
+
+
+def test_unrolled_tsit5_equals_diffrax_tsit5():
+    """The same method: the same steps to rounding, also through the dense output."""
+    def vf(t, y, args):
+        return jnp.stack([y[1], -jnp.sin(y[0]) - 0.1 * y[1] + jnp.cos(t)])
+
+    ts = jnp.linspace(0.0, 3.0, 31)
+    kwargs = dict(t0=0.0, t1=3.0, dt0=None, y0=jnp.array([1.0, 0.0]),
+                  saveat=diffrax.SaveAt(ts=ts),
+                  stepsize_controller=diffrax.StepTo(ts=jnp.linspace(0.0, 3.0, 61)))
+    ref = diffrax.diffeqsolve(diffrax.ODETerm(vf), diffrax.Tsit5(), **kwargs).ys
+    got = diffrax.diffeqsolve(diffrax.ODETerm(vf), memjax.Unrolled(diffrax.Tsit5()), **kwargs).ys
+    np.testing.assert_allclose(got, ref, rtol=1e-13, atol=1e-15)
+    with pytest.raises(ValueError, match="explicit"):
+        memjax.Unrolled(diffrax.Kvaerno5())
+
+
+# -- simulate_batch against jax.vmap(simulate) ------------------------------------------------
+M, K, C = 10.0, 1000.0, 5.0
+
+
+def _system():
+    def lbar(t, zeta, zeta_dot, device):
+        return (device.co_energy(zeta_dot[0]) + 0.5 * M * zeta_dot[0] ** 2
+                - 0.5 * K * zeta[0] ** 2)
+
+    def dbar(t, zeta, zeta_dot, device):
+        return 0.5 * C * zeta_dot[0] ** 2
+
+    return IntegratedLagrangian(
+        lbar, 1, dissipation=dbar,
+        constraints={"stroke x < w/2": lambda t, s, device: device.stroke_margin(s.x[0])})
+
+
+SYSTEM = _system()
+STEPS = 200
+TS = jnp.linspace(0.0, 1.0, STEPS + 1)  # a save time on every step: same failure times
+V0 = jnp.array([0.1, 3.0, 0.12, 0.05])  # member 1 runs into the stroke limit
+
+
+def _devices(d_scale):
+    base = FluidMemInerter()
+    return jax.vmap(lambda s: FluidMemInerter(D=base.D * s, P_h=base.P_h, r_h=base.r_h))(
+        d_scale)
+
+
+def _states(v0):
+    return jax.vmap(lambda v: SYSTEM.initial_state(jnp.zeros(1), v[None]))(v0)
+
+
+@pytest.fixture(scope="module")
+def both_paths():
+    devices = _devices(jnp.array([1.0, 1.0, 1.1, 0.9]))
+    states = _states(V0)
+    batch = jax.jit(lambda s, d: simulate_batch(SYSTEM, s, d, t1=1.0, ts=TS, steps=STEPS))(
+        states, devices)
+    single = jax.jit(jax.vmap(lambda s, d: simulate(SYSTEM, s, d, t1=1.0, ts=TS,
+                                                    steps=STEPS)))(states, devices)
+    return batch, single
+
+
+def test_simulate_batch_equals_vmap_of_simulate(both_paths):
+    batch, single = both_paths
+    assert batch.status.tolist() == single.status.tolist()
+    assert batch.status.tolist() == [0, memjax._status.FIRST_CONSTRAINT, 0, 0]
+    np.testing.assert_array_equal(batch.t_final, single.t_final)
+    np.testing.assert_array_equal(batch.valid, single.valid)
+    for field in ("x", "v", "zeta"):
+        a, b = getattr(batch.state, field), getattr(single.state, field)
+        np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15, err_msg=field)
+    np.testing.assert_allclose(batch.accelerations, single.accelerations, rtol=1e-11,
+                               atol=1e-12)
+
+
+def test_simulate_batch_failed_member_is_flagged_and_frozen(both_paths):
+    batch, single = both_paths
+    failed = 1
+    assert 0.0 < float(batch.t_final[failed]) < 1.0
+    assert "stroke" in batch.message()[failed]
+    reached = np.asarray(batch.valid[failed])
+    assert np.all(np.isfinite(np.asarray(batch.state.x)[failed][reached]))
+    assert np.all(np.isnan(np.asarray(batch.state.x)[failed][~reached]))
+    # Frozen at the end of the step that left the usable stroke, where simulate's event
+    # ends the same run.
+    w = float(FluidMemInerter().w)
+    assert float(batch.final_state.x[failed, 0]) > w / 2
+    for field in ("x", "v", "zeta"):
+        np.testing.assert_allclose(getattr(batch.final_state, field),
+                                   getattr(single.final_state, field), rtol=1e-12)
+
+
+def test_simulate_batch_gradient_equals_vmap_gradient():
+    """Reverse mode through the lockstep solve: each member's gradient equals the gradient of
+    its own run (members are independent, so the gradient of the batch sum is each one's)."""
+    states = _states(jnp.array([0.1, 0.12, 0.08]))
+
+    def rms_batch(d_scale):
+        sol = simulate_batch(SYSTEM, states, _devices(d_scale), t1=1.0, ts=TS, steps=STEPS)
+        return jnp.sqrt(jnp.mean(sol.accelerations[:, :, 0] ** 2, axis=1))
+
+    def rms_one(state, scale):
+        base = FluidMemInerter()
+        device = FluidMemInerter(D=base.D * scale, P_h=base.P_h, r_h=base.r_h)
+        sol = simulate(SYSTEM, state, device, t1=1.0, ts=TS, steps=STEPS)
+        return jnp.sqrt(jnp.mean(sol.accelerations[:, 0] ** 2))
+
+    scales = jnp.array([1.0, 1.05, 0.95])
+    g_batch = jax.jit(jax.grad(lambda s: jnp.sum(rms_batch(s))))(scales)
+    g_single = jax.jit(jax.vmap(jax.grad(rms_one, argnums=1)))(states, scales)
+    np.testing.assert_allclose(g_batch, g_single, rtol=1e-10)
+    assert np.all(np.abs(np.asarray(g_batch)) > 0)
+
+
+@pytest.mark.parametrize("bad, match", [
+    (dict(steps=0), "steps"),
+    (dict(formulation="energy"), "formulation"),
+    (dict(t1=0.0), "t1 must be greater than t0"),
+])
+def test_invalid_simulate_batch_arguments(bad, match):
+    kwargs = dict(t1=1.0, steps=10) | bad
+    with pytest.raises(ValueError, match=match):
+        simulate_batch(SYSTEM, _states(V0), _devices(jnp.ones(4)), **kwargs)
+
+
+def test_simulate_batch_needs_a_common_batch_axis():
+    with pytest.raises(ValueError, match="leading batch axis"):
+        simulate_batch(SYSTEM, _states(V0), _devices(jnp.ones(3)), t1=1.0, steps=10)
