@@ -570,7 +570,7 @@ def main(argv=None) -> dict:
         f"({results['random']['members_reaching_t1']}/{size} reached t1)")
 
     log("derivatives (RMS body acceleration w.r.t. D, P_h, r_h):")
-    size = 2 if quick else 8
+    size = 2 if quick else 64
     results["derivatives_vmap"] = derivatives(size, repeats=1)
     log(f"  jax.vmap(simulate): grad/forward "
         f"{results['derivatives_vmap']['grad_over_forward']:.2f}")

@@ -30,13 +30,14 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax import lax
 
 from . import _status
 from ._custom_types import Args, Array, Float, PyTree, Scalar
 from ._elementwise import elementwise_batch
 from ._simulate import Solution, _failure_codes, _failures
 from ._system import AbstractLagrangianSystem, State
-from ._unrolled import Unrolled
+from ._unrolled import Unrolled, _combine
 
 
 def _member_functions(system, formulation, save_fn, with_accelerations):
@@ -45,8 +46,16 @@ def _member_functions(system, formulation, save_fn, with_accelerations):
     def from_ode(t, y, args):
         return system.from_ode(t, y, args, formulation)
 
-    def vector_field(t, y, args):
-        return system.ode_rhs(t, y, args, formulation)[0]
+    def rhs_failed(t, y, args):
+        # The right-hand side and whether any condition of `failures` holds, from one state and
+        # one factorisation of the mass matrix.
+        f, ok, state = system._rhs_and_state(t, y, args, formulation)
+        finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf))
+                                    for leaf in jax.tree_util.tree_leaves(y)]))
+        failed = ~(ok & finite)
+        for _, g in system.constraints:
+            failed = failed | ~(g(t, state, args) > 0)
+        return f, failed
 
     def failures(t, y, args):
         # The conditions of `memjax._simulate._failures`, in its order.
@@ -60,52 +69,76 @@ def _member_functions(system, formulation, save_fn, with_accelerations):
             return state, system.accelerations(t, state, args)
         return state, None
 
-    return vector_field, failures, save, from_ode
+    return rhs_failed, failures, save, from_ode
 
 
 class _Lockstep(diffrax.AbstractSolver):
-    """`solver` on a batch in lockstep (batch as the trailing axis of every leaf), with a
+    """The explicit Runge-Kutta method of `method` on a batch in lockstep (batch as the
+    trailing axis of every leaf), its stages unrolled (as :class:`memjax.Unrolled`), with a
     member frozen from the first step *start* at which it has failed.
 
     This is what a boolean event does to one run in :func:`memjax.simulate` (the run ends at
     the end of the step in which its condition became true, with that step's end state), done
     per member: its state stays at that step end, and the solver state records the time
-    (``t_stop``; ``inf`` while it runs).
+    (``t_stop``; ``inf`` while it runs). The failure conditions come with every evaluation of
+    the vector field (`rhs_failed`), from the same state and mass-matrix factorisation; with a
+    first-same-as-last method (Tsit5) the last stage is at the step end, so the check at the
+    next step start costs nothing extra.
     """
 
-    solver: diffrax.AbstractSolver
-    failed: Callable = eqx.field(static=True)  # (t, y, args) -> bool (B,)
+    method: diffrax.AbstractERK
+    rhs_failed: Callable = eqx.field(static=True)  # (t, y, args) -> (ẏ, failed (B,))
     term_structure: ClassVar = diffrax.AbstractTerm
 
     @property
     def interpolation_cls(self):  # type: ignore[override]
-        return self.solver.interpolation_cls
+        return self.method.interpolation_cls
 
     def order(self, terms):
-        return self.solver.order(terms)
+        return self.method.order(terms)
 
     def init(self, terms, t0, t1, y0, args):
-        size = jax.tree_util.tree_leaves(y0)[0].shape[-1]
-        return self.solver.init(terms, t0, t1, y0, args), jnp.full((size,), jnp.inf)
+        f0, failed0 = self.rhs_failed(t0, y0, args)
+        return f0, failed0, jnp.full(failed0.shape, jnp.inf)
 
     def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
-        inner, t_stop = solver_state
-        alive = ~self.failed(t0, y0, args)
+        tab = self.method.tableau
+        f0, failed0, t_stop = solver_state
+        if tab.fsal:
+            # After a jump in the vector field the stored last stage is stale.
+            f0, failed0 = lax.cond(made_jump, lambda: self.rhs_failed(t0, y0, args),
+                                   lambda: (f0, failed0))
+        else:
+            f0, failed0 = self.rhs_failed(t0, y0, args)
+        alive = ~failed0
         t_stop = jnp.where(alive | (t_stop < jnp.inf), t_stop, t0)
-        y1, y_error, dense, inner, result = self.solver.step(terms, t0, t1, y0, args, inner,
-                                                             made_jump)
+        h = t1 - t0
+        ks = [jax.tree_util.tree_map(lambda f: f * h, f0)]
+        y_stage, f_stage, failed_stage = y0, f0, failed0
+        for c, a in zip(tab.c, tab.a_lower):
+            y_stage = _combine(y0, a, ks)
+            f_stage, failed_stage = self.rhs_failed(t0 + float(c) * h, y_stage, args)
+            ks.append(jax.tree_util.tree_map(lambda f: f * h, f_stage))
+        y1 = y_stage if tab.ssal else _combine(y0, tab.b_sol, ks)
+        if tab.fsal:
+            f1, failed1 = f_stage, failed_stage
+        else:
+            f1, failed1 = self.rhs_failed(t1, y1, args)
+        y_error = _combine(jax.tree_util.tree_map(jnp.zeros_like, y0), tab.b_error, ks)
+        dense = dict(y0=y0, y1=y1, k=jax.tree_util.tree_map(lambda *kl: jnp.stack(kl), *ks))
 
         def keep(new, old):
             return jnp.where(alive, new, old)
 
-        # Only the state is held. The dense output of a frozen member is left as it is: its
-        # save times after t_stop are masked with NaN anyway, and selecting it too was
-        # measured to cost more than the failure check itself.
+        # A frozen member keeps its state (and its stored derivative and failure). Its dense
+        # output is left as it is: its save times after t_stop are masked with NaN anyway.
         y1 = jax.tree_util.tree_map(keep, y1, y0)
-        return y1, y_error, dense, (inner, t_stop), result
+        f1 = jax.tree_util.tree_map(keep, f1, f0)
+        failed1 = failed1 | ~alive
+        return y1, y_error, dense, (f1, failed1, t_stop), diffrax.RESULTS.successful
 
     def func(self, terms, t0, y0, args):
-        return self.solver.func(terms, t0, y0, args)
+        return self.rhs_failed(t0, y0, args)[0]
 
 
 def _first_member(tree):
@@ -125,22 +158,18 @@ def _simulate_batch(system, state0, args, t0, t1, ts, *, steps, solver, formulat
                     with_accelerations, adjoint):
     size = jax.tree_util.tree_leaves(state0)[0].shape[0]
     y0 = jax.vmap(lambda s, a: system.to_ode(t0, s, a, formulation))(state0, args)
-    member_vf, member_failures, member_save, from_ode = _member_functions(
+    member_rhs_failed, member_failures, member_save, from_ode = _member_functions(
         system, formulation, save_fn, with_accelerations)
     t_ex = jax.ShapeDtypeStruct((), t0.dtype)
     y_ex, args_ex = _first_member(y0), _first_member(args)
-    batched_vf = elementwise_batch(member_vf, t_ex, y_ex, args_ex)
+    batched_rhs_failed = elementwise_batch(member_rhs_failed, t_ex, y_ex, args_ex)
     batched_failures = elementwise_batch(member_failures, t_ex, y_ex, args_ex)
     batched_save = elementwise_batch(member_save, t_ex, y_ex, args_ex)
 
     # Jitted so that each is traced once, not once per Runge-Kutta stage and save time.
     @jax.jit
-    def vector_field(t, y, a):
-        return batched_vf(size, t, y, a)
-
-    @jax.jit
-    def failed(t, y, a):
-        return jnp.any(batched_failures(size, t, y, a), axis=0)
+    def rhs_failed(t, y, a):
+        return batched_rhs_failed(size, t, y, a)
 
     @jax.jit
     def save(t, y, a):
@@ -150,13 +179,14 @@ def _simulate_batch(system, state0, args, t0, t1, ts, *, steps, solver, formulat
     saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts, fn=save), diffrax.SubSaveAt(t1=True)],
                             solver_state=True)
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(vector_field), _Lockstep(solver, failed), t0=t0, t1=t1, dt0=None,
+        diffrax.ODETerm(lambda t, y, a: rhs_failed(t, y, a)[0]), _Lockstep(solver, rhs_failed),
+        t0=t0, t1=t1, dt0=None,
         y0=_to_trailing(y0), args=_to_trailing(args), saveat=saveat,
         stepsize_controller=diffrax.StepTo(ts=grid), adjoint=adjoint, max_steps=steps + 1,
         throw=False)
     saved = _to_leading(sol.ys[0])  # leaves (T, ..., B) -> (B, T, ...)
     y_end_trailing = jax.tree_util.tree_map(lambda a: a[0], sol.ys[1])
-    _, t_stop = sol.solver_state
+    _, _, t_stop = sol.solver_state
     # A member that failed in the last step has no later step start to record it.
     end_failures = batched_failures(size, t1, y_end_trailing, _to_trailing(args))  # (C, B)
     t_stop = jnp.where((t_stop == jnp.inf) & jnp.any(end_failures, axis=0), t1, t_stop)
@@ -214,8 +244,9 @@ def simulate_batch(
     - `t1`, `t0`, `ts`: end and start time (the same for all members) and save times
       (default ``[t0, t1]``).
     - `steps`: number of equal steps from `t0` to `t1` (``diffrax.StepTo``).
-    - `solver`: a diffrax ODE solver (default ``Tsit5()``); an explicit Runge-Kutta solver is
-      run as :class:`memjax.Unrolled` (the same method with its stages unrolled).
+    - `solver`: an explicit diffrax Runge-Kutta solver (default ``Tsit5()``), run with its
+      stages unrolled (as :class:`memjax.Unrolled`: the same method, without diffrax's stage
+      buffer, which costs more than the vector field on a large batch).
     - `formulation`, `accelerations`, `save_fn`: as for :func:`memjax.simulate`.
     - `adjoint`: diffrax adjoint (default ``RecursiveCheckpointAdjoint``).
 
@@ -250,10 +281,11 @@ def simulate_batch(
     if ts.ndim != 1:
         raise ValueError(f"ts must be one-dimensional (got shape {ts.shape})")
     solver = diffrax.Tsit5() if solver is None else solver
-    if isinstance(solver, diffrax.AbstractERK):
-        # Straight-line stages: the same method, without diffrax's stage buffer (see
-        # memjax.Unrolled), which would otherwise cost more than the vector field here.
-        solver = Unrolled(solver)
+    if isinstance(solver, Unrolled):
+        solver = solver.solver
+    if not isinstance(solver, diffrax.AbstractERK):
+        raise ValueError(f"solver must be an explicit diffrax Runge-Kutta solver "
+                         f"(diffrax.AbstractERK, e.g. Tsit5()), got {type(solver).__name__}")
     adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
     return _simulate_batch(system, state0, args, t0, t1, ts, steps=steps, solver=solver,
                            formulation=formulation, save_fn=save_fn,

@@ -195,3 +195,19 @@ def test_invalid_simulate_batch_arguments(bad, match):
 def test_simulate_batch_needs_a_common_batch_axis():
     with pytest.raises(ValueError, match="leading batch axis"):
         simulate_batch(SYSTEM, _states(V0), _devices(jnp.ones(3)), t1=1.0, steps=10)
+
+
+def test_elementwise_batch_falls_back_on_loops(member_inputs):
+    """Loops and primitives without an element-wise rule run as jax.vmap of that primitive."""
+    x, _, _ = member_inputs
+
+    def member(y):
+        total = jax.lax.fori_loop(0, 3, lambda i, c: c * y[0] + jnp.sin(c), y[1])
+        scanned = jax.lax.scan(lambda c, v: (c + v, c * v), 0.0, y)[1]
+        return jnp.cumsum(y) * total, scanned
+
+    expected = jax.vmap(member)(x)
+    batched = elementwise_batch(member, x[0])
+    got = jax.jit(lambda a: batched(B, a))(x.T)
+    for e, g in zip(expected, got):
+        np.testing.assert_allclose(np.moveaxis(np.asarray(g), -1, 0), e, rtol=1e-14)

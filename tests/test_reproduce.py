@@ -37,7 +37,7 @@ def fake_case(name="none", status_i=0, t_final=5.0):
         error={k: abs(vc[k] - vi[k]) / vi[k] for k in vi},
         status={"integrated": status_i, "classical": 0},
         message={"integrated": "success" if status_i == 0 else
-                 "constraint violated: meminerter stroke left (x < w/2)",
+                 "constraint violated: meminerter stroke left (x < stroke_limit·w/2)",
                  "classical": "success"},
         t_final={"integrated": t_final, "classical": 5.0}, window_end=min(t_final, 5.0) - 0.01,
         liftoff={"integrated": [0.0, 0.1], "classical": [0.0, 0.0]},

@@ -25,6 +25,7 @@ import pytest
 from memjax import _status
 from memjax.shimmy import (
     INDICATORS,
+    SWEEP_STROKE_LIMIT,
     ShimmyParams,
     indicator_values,
     liftoff_fraction,
@@ -57,38 +58,28 @@ def _members(spec):
 
 
 def _compare_with_loop(ds, spec, single):
-    """Every member of the sweep `ds` against ``single(member)``.
-
-    Members that run to the end with the stroke below 0.9·w/2 must agree to 1e-9 relative
-    (status and end time exactly): the batched and unbatched programs fuse and order float
-    operations differently, and fixed steps leave no adaptive amplification of that rounding.
-    Members that reach the last tenth of the stroke (most then fail on the stroke constraint)
-    pass through the range where the node time constant B(x)/c4 drops below the solver's
-    stability limit (see :func:`memjax.shimmy.shimmy_member`), which amplifies the rounding:
-    there the two must agree on whether the run failed, and on when, to 50 ms.
-    Returns, per kind, the number of members, the largest relative deviation of a value and the
-    largest difference of the end times [s].
+    """Every member of the sweep `ds` against ``single(member)``: every value to 1e-9
+    relative, status and end time exactly. The batched and unbatched programs fuse and order
+    float operations differently, and fixed steps leave no adaptive amplification of that
+    rounding; runs stop at 0.9·w/2 (``SWEEP_STROKE_LIMIT``), before the last per cent of the
+    stroke where the explicit step no longer resolves the node and would amplify it (see
+    :func:`memjax.shimmy.shimmy_member`).
+    Returns, per kind (ran to the end / stopped on the stroke), the number of members, the
+    largest relative deviation of a value and the largest difference of the end times [s].
     """
-    limit = 0.9 * float(ShimmyParams().meminerter.max_stroke)
-    report = {"stable": [0, 0.0, 0.0], "near_limit": [0, 0.0, 0.0]}
+    report = {"ran": [0, 0.0, 0.0], "stopped": [0, 0.0, 0.0]}
     for member in _members(spec):
         ref = jax.device_get(single(member))
         got = {name: ds[name].sel(member).item() for name in OUTPUTS}
-        stable = int(ref["status"]) == 0 and float(ref["peak_stroke"]) < limit
-        kind = "stable" if stable else "near_limit"
+        kind = "ran" if int(ref["status"]) == 0 else "stopped"
         report[kind][0] += 1
-        if stable:
-            assert got["status"] == 0 and got["t_final"] == float(ref["t_final"]), member
-        else:
-            assert (got["status"] != 0) == (int(ref["status"]) != 0), member
-            assert abs(got["t_final"] - float(ref["t_final"])) <= 0.05, member
-        report[kind][2] = max(report[kind][2], abs(got["t_final"] - float(ref["t_final"])))
+        assert got["status"] == int(ref["status"]), member
+        assert got["t_final"] == float(ref["t_final"]), member
         for name in OUTPUTS:
             want = float(ref[name])
-            if stable:
-                np.testing.assert_allclose(got[name], want, rtol=1e-9, atol=0,
-                                           err_msg=f"member {member}, output {name}")
-            assert np.isfinite(got[name]) and np.isfinite(want), (member, name)
+            np.testing.assert_allclose(got[name], want, rtol=1e-9, atol=0,
+                                       err_msg=f"member {member}, output {name}")
+            assert np.isfinite(got[name]), (member, name)
             if want != 0 and name != "status":
                 report[kind][1] = max(report[kind][1], abs(got[name] - want) / abs(want))
     return report
@@ -101,18 +92,17 @@ def short_sweep():
 
 @pytest.mark.parametrize("case, rtol", [
     ({"load": 1.0, "speed": 10.0, "road_class": 2, "seed": 0}, 1e-9),  # lifts off 4 % of the time
-    # Fails on the stroke at 0.70 s, in its third reduction segment, after passing through the
-    # last 3 % of the stroke, where the node time constant B(x)/c4 is below the solver's
-    # stability limit (see shimmy_member): there the two runs' last-bit differences in step
-    # and save times grow to 2e-8 relative (measured).
-    ({"load": 0.0, "speed": 30.0, "road_class": 3, "seed": 1}, 1e-6),
+    # Stops on the stroke limit 0.9·w/2 in its third reduction segment (a restart of each
+    # segment re-forms the momentum from the state: rounding only).
+    ({"load": 0.0, "speed": 30.0, "road_class": 3, "seed": 1}, 1e-9),
 ], ids=["ok", "stroke-failure"])
 def test_reduction_equals_one_full_run(case, rtol):
     """The segment-by-segment running sums equal the indicators of one simulate_shimmy run
     over the whole horizon saved every millisecond (an independent reduction: the package's
     indicator_values, peak_stroke and liftoff_fraction on the full time series)."""
     out = jax.device_get(SINGLE({k: np.asarray(v) for k, v in case.items()}))
-    params = ShimmyParams(m_b=600.0 + 360.0 * case["load"], v=case["speed"])
+    params = ShimmyParams(m_b=600.0 + 360.0 * case["load"], v=case["speed"],
+                          stroke_limit=SWEEP_STROKE_LIMIT)
     road = random_road(jax.random.key(case["seed"]), params=params, speed=case["speed"],
                        gq=road_class_gq(case["road_class"]), duration=1.0)
     sol = simulate_shimmy(params, road, t1=1.0)
@@ -130,8 +120,9 @@ def test_reduction_equals_one_full_run(case, rtol):
         np.testing.assert_allclose(out[name], value, rtol=rtol, atol=0, err_msg=name)
     if case["road_class"] == 3:
         assert int(out["status"]) in STROKE_CODES and 0.5 < float(out["t_final"]) < 0.75
-        # the last millisecond sample before the stop is close to the limit w/2
-        assert float(out["peak_stroke"]) > 0.9 * float(params.meminerter.max_stroke)
+        # the last millisecond sample before the stop is close to the limit 0.9·w/2
+        limit = SWEEP_STROKE_LIMIT * float(params.meminerter.max_stroke)
+        assert 0.95 * limit < float(out["peak_stroke"]) <= limit
     else:
         assert int(out["status"]) == 0 and float(out["liftoff_L"]) > 0  # the wheel does lift
 
@@ -143,7 +134,6 @@ def test_short_sweep_equals_loop_of_single_runs(short_sweep):
     report = _compare_with_loop(ds, GRID, SINGLE)
     print(f"\n[members, largest relative deviation, largest end-time difference]: {report}; "
           f"{int(ds['failed'].sum())} failed")
-    assert report["stable"][0] >= 10
     failed = ds["failed"].values
     assert 0 < failed.sum() < GRID.size
     assert np.all(np.isin(ds["status"].values[failed], STROKE_CODES))
@@ -212,14 +202,14 @@ def test_full_sweep_equals_loop_of_single_runs():
     loop_s = time.perf_counter() - start
     print(f"\nshimmy 144 x 10 s: run_sweep {sweep_s:.1f} s, loop of single runs {loop_s:.1f} s;"
           f" [members, largest relative deviation]: {report}; {int(ds['failed'].sum())} failed")
-    assert report["stable"][0] >= 72  # at least half of the sweep is checked to 1e-9
     failed = ds["failed"].values
     codes, counts = np.unique(ds["status"].values, return_counts=True)
     print(f"status codes {dict(zip(codes.tolist(), counts.tolist()))}")
-    # Every failure comes from the stroke running out (the constraint itself, or the unstable
-    # integration just before it, see shimmy_member): the run had reached the last tenth.
+    # Every failure is the stroke limit 0.9·w/2 (a stroke status), and runs that stop are
+    # checked to 1e-9 too (above).
     max_stroke = float(ShimmyParams().meminerter.max_stroke)
-    assert np.all(ds["peak_stroke"].values[failed] >= 0.9 * max_stroke)
+    assert np.all(np.isin(ds["status"].values[failed], STROKE_CODES))
+    assert np.all(ds["peak_stroke"].values[failed] >= 0.8 * max_stroke)
     for name in OUTPUTS:
         assert np.all(np.isfinite(ds[name].values)), name
     # The class B road is the class A road of the same seed scaled by 2 (4× G_q): in a linear

@@ -33,7 +33,8 @@ from ._tire import vertical_loads
 COORDINATES = ("theta1", "theta2", "theta3", "z_b", "z_w1", "z_w2", "z_s1", "z_s2", "theta_r")
 TH1, TH2, TH3, ZB, ZW1, ZW2, ZS1, ZS2, THR = range(9)
 #: Names of the constraints (stop the run when the usable mem-inerter stroke is used up).
-STROKE_CONSTRAINTS = ("meminerter stroke left (x < w/2)", "meminerter stroke right (x < w/2)")
+STROKE_CONSTRAINTS = ("meminerter stroke left (x < stroke_limit·w/2)",
+                      "meminerter stroke right (x < stroke_limit·w/2)")
 
 
 def strokes(params: ShimmyParams, x):
@@ -153,7 +154,9 @@ def _slip_rates(t, state: State, args):
 def _stroke_margin(side):
     def margin(t, state: State, args):
         p, _ = args
-        return p.meminerter.stroke_margin(strokes(p, state.x)[side])
+        # stroke_limit·w/2 − x: with the default stroke_limit = 1 the device's own margin.
+        return (p.meminerter.stroke_margin(strokes(p, state.x)[side])
+                - (1.0 - p.stroke_limit) * p.meminerter.max_stroke)
 
     return margin
 
@@ -168,8 +171,9 @@ def integrated_system() -> IntegratedLagrangian:
 
     ``L̄ = T̄* − V̄`` of eqs 63-64, ``D̄`` of eq 65, ``Q`` of eq 66 (tire forces from the slip
     angles through the Magic Formula), slip-angle rates eq 78, and one constraint per side that
-    stops the run when the usable stroke of the mem-inerter is used up (``x_i < w/2``, where
-    its inertance B(x) = (b0/2)(w − 2x) vanishes and the node mass matrix becomes singular).
+    stops the run when the usable stroke of the mem-inerter is used up
+    (``x_i < stroke_limit·w/2``; with the default ``ShimmyParams.stroke_limit = 1`` where its
+    inertance B(x) = (b0/2)(w − 2x) vanishes and the node mass matrix becomes singular).
 
     The same object is returned on every call, so that every run shares one compiled program;
     ``args = (params, road)``. The mass-matrix sparsity is detected once

@@ -97,6 +97,13 @@ class ShimmyParams(eqx.Module):
     - `textbook_front_load` = False: eq 77 as printed, ``F_f0 = ½ a/(a+b) (m_b + 4 m_w) g``;
       True uses ``b/(a+b)``, the textbook front share (``a`` is COG to *front* axle).
     - `g` = 9.81 m/s².
+    - `stroke_limit` = 1.0: a run stops (the stroke constraint of
+      :func:`~memjax.shimmy.integrated_system`) when a mem-inerter stroke reaches
+      ``stroke_limit · w/2``. 1.0 is the device's end of stroke, where its inertance
+      ``B(x) = (b0/2)(w − 2x)`` vanishes (eq 53). A smaller value stops earlier; fixed-step
+      sweeps use 0.9 (:func:`~memjax.shimmy.shimmy_member`), because in the last few per cent
+      of the stroke the node time constant ``B(x)/c4`` falls below what an explicit step of
+      0.5 ms resolves and the results there are not reproducible.
     """
 
     # Table 3
@@ -147,6 +154,7 @@ class ShimmyParams(eqx.Module):
     theta3_0: Float[Array, ""] = eqx.field(converter=as_float_array, default=0.0)
     caster_sign: Float[Array, ""] = eqx.field(converter=as_float_array, default=1.0)
     g: Float[Array, ""] = eqx.field(converter=as_float_array, default=9.81)
+    stroke_limit: Float[Array, ""] = eqx.field(converter=as_float_array, default=1.0)
     independent_tracks: bool = eqx.field(static=True, default=True)
     reciprocal_caster_torque: bool = eqx.field(static=True, default=False)
     roll_gravity_as_printed: bool = eqx.field(static=True, default=False)
@@ -162,6 +170,11 @@ class ShimmyParams(eqx.Module):
             raise ValueError(f"{owner}: l_c - l_d must be > 0 so that the lever ratio "
                              f"r = l_e/(l_c - l_d) is finite and positive "
                              f"(got l_c={float(self.l_c)}, l_d={float(self.l_d)})")
+        if is_concrete(self.stroke_limit) and not np.all(
+                (np.asarray(self.stroke_limit) > 0) & (np.asarray(self.stroke_limit) <= 1)):
+            raise ValueError(f"{owner}: stroke_limit must satisfy 0 < stroke_limit <= 1 "
+                             f"(a fraction of the usable stroke w/2; got "
+                             f"{np.asarray(self.stroke_limit).tolist()!r})")
         if is_concrete(self.caster_sign) and not np.all(
                 np.isin(np.asarray(self.caster_sign), (-1.0, 1.0))):
             raise ValueError(f"{owner}: caster_sign must be +1 (eq 66) or -1 (eqs 70-71) "

@@ -98,6 +98,10 @@ def _key(seed):
     return jax.random.key(seed)
 
 
+#: Fraction of the usable stroke w/2 at which a sweep run stops (see :func:`shimmy_member`).
+SWEEP_STROKE_LIMIT = 0.9
+
+
 def _intervals(name: str, total: float, unit: float) -> int:
     n = total / unit
     if not (abs(n - round(n)) <= 1e-9 * max(n, 1.0) and round(n) >= 1):
@@ -115,6 +119,7 @@ def shimmy_member(
     save_dt: float = 1e-3,
     substeps: int = ROAD_SUBSTEPS,
     base: ShimmyParams | None = None,
+    stroke_limit: float = SWEEP_STROKE_LIMIT,
 ) -> dict:
     """One random-road run of the shimmy model (integrated method), reduced to scalars.
 
@@ -146,6 +151,9 @@ def shimmy_member(
       `substeps`: equal solver steps per road interval.
     - `base`: :class:`~memjax.shimmy.ShimmyParams` for everything else (default
       ``ShimmyParams()``).
+    - `stroke_limit`: the run stops when a mem-inerter stroke reaches ``stroke_limit · w/2``
+      (replaces ``base.stroke_limit``; default :data:`SWEEP_STROKE_LIMIT` = 0.9, see below;
+      1.0 runs to the end of the stroke).
 
     **Returns:**
 
@@ -162,11 +170,12 @@ def shimmy_member(
     mem-inerter in series with the damper c4 vanishes, and so does the time constant
     ``B(x)/c4`` of its node: with the default equal steps of 0.5 ms it drops below the
     explicit solver's stability limit at about ``B ≈ 0.03 B(0)``, ``x ≈ 0.485 w`` (Table 1
-    device). A run that gets there is integrated unstably and usually fails on the stroke
-    constraint soon after; its values (and those of a run whose ``peak_stroke`` comes within a
-    few per cent of ``w/2`` without failing) amplify rounding errors and are not reproducible
-    beyond a few significant digits. Values of runs that stay below ``0.9·w/2`` reproduce to
-    rounding (``tests/test_shimmy_sweep.py``).
+    device). A run integrated there amplifies rounding errors: with ``stroke_limit = 1`` the
+    batched and the unbatched program gave values up to 1.7e-2 apart on such runs of the
+    3 × 3 × 2 × 8 sweep of ``tests/test_shimmy_sweep.py``, against 1e-9 for the runs that
+    stayed below ``0.9·w/2``. Hence the default ``stroke_limit = 0.9``: such a run stops, with
+    the stroke status, where its integration is still resolved (``B ≥ 0.1 B(0)``, time constant
+    at least 3 times the step's stability limit), and every value of the sweep is reproducible.
     """
     base = ShimmyParams() if base is None else base
     duration = float(base.random_duration) if duration is None else float(duration)
@@ -181,6 +190,8 @@ def shimmy_member(
         system = integrated_system()
 
     params, gq = _params(member, base)
+    params = eqx.tree_at(lambda p: p.stroke_limit, params,
+                         jnp.asarray(stroke_limit, jnp.result_type(float)))
     road = random_road(_key(member.get("seed", 0)), params=params, speed=params.v, gq=gq,
                        duration=duration, dt=road_dt)
     args = (params, road)
