@@ -119,6 +119,9 @@ def euler_lagrange_parts(
     return mass, h
 
 
+_euler_lagrange_parts_jit = jax.jit(euler_lagrange_parts, static_argnums=(0, 1, 6))
+
+
 def _cholesky_solve(mass, rhs, pivot_tol):
     """Solve ``M y = rhs`` by Cholesky; also say whether ``M`` is positive definite.
 
@@ -186,8 +189,11 @@ class AbstractLagrangianSystem(eqx.Module):
         return structured_cholesky_solve(self.mass_structure, mass, rhs, self.pivot_tol)
 
     def _el_parts(self, t, q, qdot, args):
-        return euler_lagrange_parts(self.lagrangian, self.dissipation, t, q, qdot, args,
-                                    self.mass_structure)
+        # Jitted: a system's functions evaluate the parts several times (vector field, state
+        # conversion, accelerations, failure checks); each call with the same shapes then
+        # reuses one traced program instead of tracing the derivatives of L̄ again.
+        return _euler_lagrange_parts_jit(self.lagrangian, self.dissipation, t, q, qdot, args,
+                                         self.mass_structure)
 
     def with_mass_structure(self, args: Args = None, *, seed: int = 0, samples: int = 3,
                             scale: float = 1e-2):

@@ -148,21 +148,27 @@ RESUME_SCRIPT = textwrap.dedent("""
     import os, signal, sys
     import memjax
     from memjax.sweep import run_sweep
-    from test_shimmy_sweep import CHUNK, GRID, SHORT
+    import test_shimmy_sweep as t
+
+    fn, grid, chunk = {"short": (t.SHORT, t.GRID, t.CHUNK),
+                       "full": (t.FULL, t.FULL_GRID, t.FULL_CHUNK)}[sys.argv[2]]
 
     def die(i, outputs):
         if i == 1:  # chunks 0 and 1 are on disk: die abruptly, no cleanup, no finally
             os.kill(os.getpid(), signal.SIGKILL)
 
-    run_sweep(SHORT, GRID, chunk_size=CHUNK, store=sys.argv[1], progress=False, on_chunk=die)
+    run_sweep(fn, grid, chunk_size=chunk, store=sys.argv[1], progress=False, on_chunk=die)
 """)
 
 
-def test_resume_after_sigkill(tmp_path, short_sweep):
+def _kill_and_resume(tmp_path, which, fn, grid, chunk, uninterrupted):
+    """Run the sweep in a subprocess that SIGKILLs itself after its second chunk, rerun it
+    here on the same store, and check that only the missing chunks were computed and that
+    the result is identical to the uninterrupted sweep."""
     store = tmp_path / "store"
     env = {**os.environ, "PYTHONPATH": os.path.dirname(__file__)}
-    proc = subprocess.run([sys.executable, "-c", RESUME_SCRIPT, str(store)], env=env,
-                          capture_output=True, text=True, timeout=600)
+    proc = subprocess.run([sys.executable, "-c", RESUME_SCRIPT, str(store), which], env=env,
+                          capture_output=True, text=True, timeout=1800)
     assert proc.returncode == -signal.SIGKILL, proc.stderr[-4000:]
     assert sorted(p.name for p in store.glob("chunk_*.npz")) == ["chunk_000000.npz",
                                                                  "chunk_000001.npz"]
@@ -170,31 +176,43 @@ def test_resume_after_sigkill(tmp_path, short_sweep):
     assert not (store / "sweep.nc").exists()
 
     computed = []
-    resumed = run_sweep(SHORT, GRID, chunk_size=CHUNK, store=store, progress=False,
+    resumed = run_sweep(fn, grid, chunk_size=chunk, store=store, progress=False,
                         on_chunk=lambda i, out: computed.append(i))
-    assert computed == [2]  # the finished chunks were loaded, not recomputed
-    assert resumed.attrs["chunks_loaded"] == 2 and resumed.attrs["chunks_computed"] == 1
+    n_chunks = resumed.attrs["n_chunks"]
+    assert computed == list(range(2, n_chunks))  # finished chunks loaded, not recomputed
+    assert resumed.attrs["chunks_loaded"] == 2
+    assert resumed.attrs["chunks_computed"] == n_chunks - 2
     after = {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in store.glob("chunk_*")}
     assert {k: after[k] for k in before} == before  # nor rewritten
     # Identical to the uninterrupted sweep: the killed process ran the same XLA program.
-    for name in short_sweep.data_vars:
-        np.testing.assert_array_equal(resumed[name].values, short_sweep[name].values,
+    for name in uninterrupted.data_vars:
+        np.testing.assert_array_equal(resumed[name].values, uninterrupted[name].values,
                                       err_msg=name)
+
+
+def test_resume_after_sigkill(tmp_path, short_sweep):
+    _kill_and_resume(tmp_path, "short", SHORT, GRID, CHUNK, short_sweep)
 
 
 # --- the acceptance size (slow) -------------------------------------------------------------
 FULL = functools.partial(shimmy_member, duration=10.0)
 FULL_GRID = Grid(load=[0.0, 0.5, 1.0], speed=[10.0, 20.0, 30.0], road_class=[0, 1],
                  seed=np.arange(8))
+FULL_CHUNK = 24
+
+
+@pytest.fixture(scope="module")
+def full_sweep():
+    start = time.perf_counter()
+    ds = run_sweep(FULL, FULL_GRID, chunk_size=FULL_CHUNK, progress=False)
+    return ds, time.perf_counter() - start
 
 
 @pytest.mark.slow
-def test_full_sweep_equals_loop_of_single_runs():
+def test_full_sweep_equals_loop_of_single_runs(full_sweep):
     """3 loads × 3 speeds × 2 road classes (A, B) × 8 seeds, 10 s each, in one run_sweep call,
     against 144 unbatched calls of the same member function, jitted once."""
-    start = time.perf_counter()
-    ds = run_sweep(FULL, FULL_GRID, chunk_size=24, progress=False)
-    sweep_s = time.perf_counter() - start
+    ds, sweep_s = full_sweep
     assert ds.sizes == {"load": 3, "speed": 3, "road_class": 2, "seed": 8}
     assert ds.attrs["n_chunks"] == 6
     start = time.perf_counter()
@@ -218,6 +236,13 @@ def test_full_sweep_equals_loop_of_single_runs():
     both = (inside.sel(road_class=0) & inside.sel(road_class=1)).values
     ratio = (ds["BA"].sel(road_class=1) / ds["BA"].sel(road_class=0)).values[both]
     assert both.sum() >= 20 and np.all((ratio > 1.8) & (ratio < 2.3)), ratio
+
+
+@pytest.mark.slow
+def test_full_sweep_resumes_after_sigkill(tmp_path, full_sweep):
+    """The acceptance sweep killed after 2 of its 6 chunks: the rerun computes only the other
+    4 and gives the same Dataset, bit for bit."""
+    _kill_and_resume(tmp_path, "full", FULL, FULL_GRID, FULL_CHUNK, full_sweep[0])
 
 
 # --- derivatives with respect to the geometry (slow: compilations of 40-100 s each) ----------
