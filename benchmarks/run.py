@@ -350,6 +350,24 @@ def _ba_signal(t, state, args):
     return integrated_system().accelerations(t, state, args)[ZB]
 
 
+def _time_derivatives(out: dict, forward, grad, jacfwd, args, repeats: int) -> dict:
+    """Compile (ahead of time) and time the forward run (values ``(B,)``), the reverse-mode
+    ``value_and_grad`` (gradients ``(B, 3)``) and the forward-mode Jacobian ``(B, 3)``; add
+    the figures to `out`."""
+    f_exe, out["compile_s_forward"] = compiled(forward, *args)
+    g_exe, out["compile_s_grad"] = compiled(grad, *args)
+    j_exe, out["compile_s_jacfwd"] = compiled(jacfwd, *args)
+    # Compiled ahead of time: timed runs without warm-up (the runs take seconds).
+    t_f, value = timed(f_exe, *args, repeats=repeats, warmup=False)
+    t_g, (_, g) = timed(g_exe, *args, repeats=repeats, warmup=False)
+    t_j, jf = timed(j_exe, *args, repeats=repeats, warmup=False)
+    out.update(forward_s=t_f, grad_s=t_g, jacfwd_s=t_j, grad_over_forward=t_g / t_f,
+               jacfwd_over_forward=t_j / t_f,
+               grad_vs_jacfwd_max_rel_diff=max_rel(g[0], jf[0]),
+               example_value=float(value[0]), example_grad=np.asarray(g[0]).tolist())
+    return out
+
+
 def _batch_params_geometry(geometry, m_b, theta0):
     p = fp.batch_params(m_b, theta0)
     return eqx.tree_at(lambda q: (q.meminerter.D, q.meminerter.P_h, q.meminerter.r_h), p,
@@ -388,17 +406,7 @@ def derivatives_lockstep(size: int, repeats: int) -> dict:
            "wrt": ["meminerter.D", "meminerter.P_h", "meminerter.r_h"],
            "reverse_adjoint": f"RecursiveCheckpointAdjoint(checkpoints={steps + 1})",
            "forward_adjoint": "ForwardMode"}
-    f_exe, out["compile_s_forward"] = compiled(forward, geometry, m_b, theta0)
-    g_exe, out["compile_s_grad"] = compiled(grad, geometry, m_b, theta0)
-    j_exe, out["compile_s_jacfwd"] = compiled(jacfwd, geometry, m_b, theta0)
-    t_f, value = timed(f_exe, geometry, m_b, theta0, repeats=repeats, warmup=False)
-    t_g, (_, g) = timed(g_exe, geometry, m_b, theta0, repeats=repeats, warmup=False)
-    t_j, jf = timed(j_exe, geometry, m_b, theta0, repeats=repeats, warmup=False)
-    out.update(forward_s=t_f, grad_s=t_g, jacfwd_s=t_j, grad_over_forward=t_g / t_f,
-               jacfwd_over_forward=t_j / t_f,
-               grad_vs_jacfwd_max_rel_diff=max_rel(g[0], jf[0]),
-               example_value=float(value[0]), example_grad=np.asarray(g[0]).tolist())
-    return out
+    return _time_derivatives(out, forward, grad, jacfwd, (geometry, m_b, theta0), repeats)
 
 
 def derivatives(size: int, repeats: int) -> dict:
@@ -418,18 +426,7 @@ def derivatives(size: int, repeats: int) -> dict:
            "wrt": ["meminerter.D", "meminerter.P_h", "meminerter.r_h"],
            "reverse_adjoint": f"RecursiveCheckpointAdjoint(checkpoints={steps + 1})",
            "forward_adjoint": "ForwardMode"}
-    f_exe, out["compile_s_forward"] = compiled(forward, geometry, m_b, theta0)
-    g_exe, out["compile_s_grad"] = compiled(grad, geometry, m_b, theta0)
-    j_exe, out["compile_s_jacfwd"] = compiled(jacfwd, geometry, m_b, theta0)
-    # Compiled ahead of time: one timed run each, no warm-up (the runs take seconds).
-    t_f, _ = timed(f_exe, geometry, m_b, theta0, repeats=repeats, warmup=False)
-    t_g, (value, g) = timed(g_exe, geometry, m_b, theta0, repeats=repeats, warmup=False)
-    t_j, jf = timed(j_exe, geometry, m_b, theta0, repeats=repeats, warmup=False)
-    out.update(forward_s=t_f, grad_s=t_g, jacfwd_s=t_j, grad_over_forward=t_g / t_f,
-               jacfwd_over_forward=t_j / t_f,
-               grad_vs_jacfwd_max_rel_diff=max_rel(g[0], jf[0]),
-               example_value=float(value[0]), example_grad=np.asarray(g[0]).tolist())
-    return out
+    return _time_derivatives(out, forward, grad, jacfwd, (geometry, m_b, theta0), repeats)
 
 
 # -- report ----------------------------------------------------------------------------------

@@ -29,15 +29,14 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 from jax import lax
 
 from . import _status
 from ._custom_types import Args, Array, Float, PyTree, Scalar
 from ._elementwise import elementwise_batch
-from ._simulate import Solution, _failure_codes, _failures
+from ._simulate import Solution, _check_problem, _conditions, _failure_codes, _failures
 from ._system import AbstractLagrangianSystem, State
-from ._unrolled import Unrolled, _combine
+from ._unrolled import Unrolled, unrolled_stages
 
 
 def _member_functions(system, formulation, save_fn, with_accelerations):
@@ -48,14 +47,9 @@ def _member_functions(system, formulation, save_fn, with_accelerations):
 
     def rhs_failed(t, y, args):
         # The right-hand side and whether any condition of `failures` holds, from one state and
-        # one factorisation of the mass matrix.
+        # one factorisation of the mass matrix (the solve of the right-hand side).
         f, ok, state = system._rhs_and_state(t, y, args, formulation)
-        finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf))
-                                    for leaf in jax.tree_util.tree_leaves(y)]))
-        failed = ~(ok & finite)
-        for _, g in system.constraints:
-            failed = failed | ~(g(t, state, args) > 0)
-        return f, failed
+        return f, jnp.any(_conditions(system, t, y, state, ok, args))
 
     def failures(t, y, args):
         # The conditions of `memjax._simulate._failures`, in its order.
@@ -112,20 +106,10 @@ class _Lockstep(diffrax.AbstractSolver):
             f0, failed0 = self.rhs_failed(t0, y0, args)
         alive = ~failed0
         t_stop = jnp.where(alive | (t_stop < jnp.inf), t_stop, t0)
-        h = t1 - t0
-        ks = [jax.tree_util.tree_map(lambda f: f * h, f0)]
-        y_stage, f_stage, failed_stage = y0, f0, failed0
-        for c, a in zip(tab.c, tab.a_lower):
-            y_stage = _combine(y0, a, ks)
-            f_stage, failed_stage = self.rhs_failed(t0 + float(c) * h, y_stage, args)
-            ks.append(jax.tree_util.tree_map(lambda f: f * h, f_stage))
-        y1 = y_stage if tab.ssal else _combine(y0, tab.b_sol, ks)
-        if tab.fsal:
-            f1, failed1 = f_stage, failed_stage
-        else:
+        y1, y_error, dense, (f1, failed1) = unrolled_stages(
+            tab, lambda t, y: self.rhs_failed(t, y, args), t0, t1, y0, f0, failed0)
+        if not tab.fsal:
             f1, failed1 = self.rhs_failed(t1, y1, args)
-        y_error = _combine(jax.tree_util.tree_map(jnp.zeros_like, y0), tab.b_error, ks)
-        dense = dict(y0=y0, y1=y1, k=jax.tree_util.tree_map(lambda *kl: jnp.stack(kl), *ks))
 
         def keep(new, old):
             return jnp.where(alive, new, old)
@@ -260,26 +244,14 @@ def simulate_batch(
     end, ``final_state`` the state there, and its saved values after it are NaN. The other
     members run on unaffected.
     """
-    if not isinstance(system, AbstractLagrangianSystem):
-        raise ValueError(f"system must be an IntegratedLagrangian or ClassicalLagrangian "
-                         f"(got {type(system).__name__})")
-    if formulation not in ("momentum", "force"):
-        raise ValueError(f"formulation must be 'momentum' or 'force' (got {formulation!r})")
     if not (isinstance(steps, int) and steps >= 1):
         raise ValueError(f"steps must be an integer >= 1 (got {steps!r})")
+    t0, t1, ts = _check_problem(system, state0, formulation, t0, t1, ts, steps)
     leaves = jax.tree_util.tree_leaves((state0, args))
     sizes = {jnp.shape(leaf)[0] if jnp.ndim(leaf) else None for leaf in leaves}
     if len(sizes) != 1 or None in sizes:
         raise ValueError("every array leaf of state0 and args must have a leading batch axis "
                          f"of the same length (got leading sizes {sorted(map(str, sizes))})")
-    concrete = not any(isinstance(a, jax.core.Tracer) for a in (t0, t1))
-    if concrete and not np.all(np.asarray(t1) > np.asarray(t0)):
-        raise ValueError(f"t1 must be greater than t0 (got t0={t0}, t1={t1})")
-    t0 = jnp.asarray(t0, dtype=float)
-    t1 = jnp.asarray(t1, dtype=float)
-    ts = jnp.stack([t0, t1]) if ts is None else jnp.asarray(ts, dtype=float)
-    if ts.ndim != 1:
-        raise ValueError(f"ts must be one-dimensional (got shape {ts.shape})")
     solver = diffrax.Tsit5() if solver is None else solver
     if isinstance(solver, Unrolled):
         solver = solver.solver

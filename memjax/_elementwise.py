@@ -299,10 +299,6 @@ def _add(a, b):
     return a + b
 
 
-def _mul(a, b):
-    return a * b
-
-
 def _dot_general(params, invals, in_avals, ctx):
     (lc, rc), (lb, rb) = params["dimension_numbers"]
     a = _elems(invals[0], in_avals[0], ctx)
@@ -325,7 +321,7 @@ def _dot_general(params, invals, in_avals, ctx):
                     # A constant exact zero contributes nothing (a sparse product).
                     if (_is_const(x) and not np.any(x)) or (_is_const(y) and not np.any(y)):
                         continue
-                    acc = _add(acc, _mul(x, y))
+                    acc = _add(acc, x * y)
                 out[bi + ai + bj] = acc
     return out
 
@@ -404,9 +400,9 @@ def _eval_eqn(eqn, invals, in_avals, ctx):
                 "custom_vjp_call_jaxpr", "remat", "checkpoint", "custom_lin"):
         sub = _sub_jaxpr(eqn)
         if sub is not None:
+            # A custom_jvp/custom_vjp call's own consts are its leading operands: all of the
+            # operands go to the primal jaxpr unchanged.
             jaxpr, consts = sub
-            n_consts = params.get("num_consts", 0) if name.startswith("custom") else 0
-            del n_consts  # the consts are the leading operands, passed through unchanged
             return _eval_jaxpr(jaxpr, consts, invals, ctx)
     if name == "platform_index":
         return [np.asarray(_platform_index(params["platforms"]), dtype=out_avals[0].dtype)]

@@ -75,10 +75,16 @@ def _failures(system: AbstractLagrangianSystem, formulation: str, from_ode, t, y
     if not (isinstance(system, IntegratedLagrangian) and formulation == "momentum"):
         _, ok = system._solve(system.mass_matrix(t, state, args),
                               jnp.zeros(system.n_dof, state.x.dtype))
+    return _conditions(system, t, y, state, ok, args)
+
+
+def _conditions(system: AbstractLagrangianSystem, t, y, state, mass_ok, args):
+    """The conditions of :func:`_failures` at ODE state `y`, physical `state`, and whether
+    the mass matrix there factored (`mass_ok`)."""
     finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf))
                                 for leaf in jax.tree_util.tree_leaves(y)]))
     constraints = [~(g(t, state, args) > 0) for _, g in system.constraints]
-    return jnp.stack(constraints + [~finite, ~ok])
+    return jnp.stack(constraints + [~finite, ~mass_ok])
 
 
 def _failure_codes(system: AbstractLagrangianSystem):
@@ -191,6 +197,29 @@ def _simulate(system, state0, args, t0, t1, ts, dt0, rtol, atol, *, solver, max_
                     messages=system.status_messages)
 
 
+def _check_problem(system, state0, formulation, t0, t1, ts, steps):
+    """Checks shared by :func:`simulate` and :func:`memjax.simulate_batch`; returns the times
+    as float arrays (`ts` defaults to ``[t0, t1]``)."""
+    if not isinstance(system, AbstractLagrangianSystem):
+        raise ValueError(f"system must be an IntegratedLagrangian or ClassicalLagrangian "
+                         f"(got {type(system).__name__})")
+    if formulation not in ("momentum", "force"):
+        raise ValueError(f"formulation must be 'momentum' or 'force' (got {formulation!r})")
+    if steps is not None and not (isinstance(steps, int) and steps >= 1):
+        raise ValueError(f"steps must be an integer >= 1 (got {steps!r})")
+    system._check_state(state0)
+    # Checks on concrete values only (numpy, so that they also run inside a user's jit trace).
+    concrete = not any(isinstance(a, jax.core.Tracer) for a in (t0, t1))
+    if concrete and not np.all(np.asarray(t1) > np.asarray(t0)):
+        raise ValueError(f"t1 must be greater than t0 (got t0={t0}, t1={t1})")
+    t0 = jnp.asarray(t0, dtype=float)
+    t1 = jnp.asarray(t1, dtype=float)
+    ts = jnp.stack([t0, t1]) if ts is None else jnp.asarray(ts, dtype=float)
+    if ts.ndim != 1:
+        raise ValueError(f"ts must be one-dimensional (got shape {ts.shape})")
+    return t0, t1, ts
+
+
 def simulate(
     system: AbstractLagrangianSystem,
     state0: State,
@@ -251,29 +280,13 @@ def simulate(
     violated constraint, a non-finite state or the step limit stop it with a status code
     (per member under ``jax.vmap``), and its save times after the stop hold NaN.
     """
-    if not isinstance(system, AbstractLagrangianSystem):
-        raise ValueError(f"system must be an IntegratedLagrangian or ClassicalLagrangian "
-                         f"(got {type(system).__name__})")
-    if formulation not in ("momentum", "force"):
-        raise ValueError(f"formulation must be 'momentum' or 'force' (got {formulation!r})")
     if not (isinstance(max_steps, int) and max_steps >= 1):
         raise ValueError(f"max_steps must be an integer >= 1 (got {max_steps!r})")
-    system._check_state(state0)
-    # Checks on concrete values only (numpy, so that they also run inside a user's jit trace).
-    concrete = not any(isinstance(a, jax.core.Tracer) for a in (t0, t1))
-    if concrete and not np.all(np.asarray(t1) > np.asarray(t0)):
-        raise ValueError(f"t1 must be greater than t0 (got t0={t0}, t1={t1})")
     for name, tol in (("rtol", rtol), ("atol", atol)):
         if not isinstance(tol, jax.core.Tracer) and not np.all(np.asarray(tol) > 0):
             raise ValueError(f"{name} must be > 0 (got {tol})")
-    t0 = jnp.asarray(t0, dtype=float)
-    t1 = jnp.asarray(t1, dtype=float)
-    ts = jnp.stack([t0, t1]) if ts is None else jnp.asarray(ts, dtype=float)
-    if ts.ndim != 1:
-        raise ValueError(f"ts must be one-dimensional (got shape {ts.shape})")
+    t0, t1, ts = _check_problem(system, state0, formulation, t0, t1, ts, steps)
     if steps is not None:
-        if not (isinstance(steps, int) and steps >= 1):
-            raise ValueError(f"steps must be an integer >= 1 (got {steps!r})")
         if stepsize_controller is not None:
             raise ValueError("give either steps or stepsize_controller, not both")
         stepsize_controller = diffrax.StepTo(ts=jnp.linspace(t0, t1, steps + 1))

@@ -39,6 +39,26 @@ def _combine(y0, coeffs, ks):
     return jax.tree_util.tree_map(leaf, y0, *[k for _, k in terms])
 
 
+def unrolled_stages(tableau, fn, t0, t1, y0, f0, aux0=None):
+    """The stages of one explicit Runge-Kutta step as straight-line code.
+
+    `fn(t, y) -> (ẏ, aux)` is evaluated at every stage after the first (whose value at `y0`
+    is `f0`, `aux0`). Returns ``(y1, y_error, dense_info, (f, aux) of the last stage)``; with a
+    first-same-as-last tableau the last stage is at ``(t1, y1)``.
+    """
+    h = t1 - t0
+    ks = [jax.tree_util.tree_map(lambda f: f * h, f0)]
+    y_stage, last = y0, (f0, aux0)
+    for c, a in zip(tableau.c, tableau.a_lower):
+        y_stage = _combine(y0, a, ks)
+        last = fn(t0 + float(c) * h, y_stage)
+        ks.append(jax.tree_util.tree_map(lambda f: f * h, last[0]))
+    y1 = y_stage if tableau.ssal else _combine(y0, tableau.b_sol, ks)
+    y_error = _combine(jax.tree_util.tree_map(jnp.zeros_like, y0), tableau.b_error, ks)
+    dense_info = dict(y0=y0, y1=y1, k=jax.tree_util.tree_map(lambda *kl: jnp.stack(kl), *ks))
+    return y1, y_error, dense_info, last
+
+
 class Unrolled(diffrax.AbstractSolver):
     """``solver`` (an explicit diffrax Runge-Kutta method, default ``Tsit5``) with its stages
     unrolled.
@@ -72,23 +92,13 @@ class Unrolled(diffrax.AbstractSolver):
 
     def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
         tab = self.solver.tableau
-        h = t1 - t0
         if tab.fsal:
             # After a jump in the vector field the stored last stage is stale.
             f0 = lax.cond(made_jump, lambda: terms.vf(t0, y0, args), lambda: solver_state)
         else:
             f0 = terms.vf(t0, y0, args)
-        ks = [jax.tree_util.tree_map(lambda f: f * h, f0)]
-        f_last = f0
-        y_last = y0
-        for c, a in zip(tab.c, tab.a_lower):
-            y_last = _combine(y0, a, ks)
-            f_last = terms.vf(t0 + float(c) * h, y_last, args)
-            ks.append(jax.tree_util.tree_map(lambda f: f * h, f_last))
-        y1 = y_last if tab.ssal else _combine(y0, tab.b_sol, ks)
-        y_error = _combine(jax.tree_util.tree_map(jnp.zeros_like, y0), tab.b_error, ks)
-        k = jax.tree_util.tree_map(lambda *kl: jnp.stack(kl), *ks)
-        dense_info = dict(y0=y0, y1=y1, k=k)
+        y1, y_error, dense_info, (f_last, _) = unrolled_stages(
+            tab, lambda t, y: (terms.vf(t, y, args), None), t0, t1, y0, f0)
         new_state = f_last if tab.fsal else None
         return y1, y_error, dense_info, new_state, diffrax.RESULTS.successful
 
