@@ -7,7 +7,8 @@ solve is set up:
 
 - **Lockstep** (:func:`memjax.simulate_batch`): one solve over the whole batch, the batch as
   the trailing axis of every array, the derived vector field evaluated as element-wise
-  operations on batch vectors, the Runge-Kutta stages unrolled (``memjax.Unrolled``). The
+  operations on batch vectors, the Runge-Kutta stages unrolled, one ``lax.scan`` over the
+  steps with the save times laid out on them. The
   ``"fast_vmap"`` kind is the same method as ``jax.vmap`` of :func:`memjax.simulate`, kept for
   comparison.
 
@@ -37,6 +38,7 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 import memjax
 from memjax.shimmy import (
@@ -61,8 +63,10 @@ REFERENCE_TOLS = (1e-9, 1e-12)
 ADAPTIVE_TOLS = (1e-6, 1e-9)
 
 
-def save_times(t1: float = T1):
-    return jnp.linspace(0.0, t1, int(round(t1 / SAVE_DT)) + 1)
+def save_times(t1: float = T1) -> np.ndarray:
+    """The 1 ms save grid, as NumPy values (concrete: :func:`memjax.simulate_batch` lays the
+    save times out on its steps when it compiles)."""
+    return np.linspace(0.0, t1, int(round(t1 / SAVE_DT)) + 1)
 
 
 def indicator_signals(t, state, args):
@@ -111,7 +115,7 @@ def pulse_run(params: ShimmyParams, kind: str = "fast", t1: float = T1, adjoint=
                            **solve_options(kind, t1))
 
 
-def pulse_batch(params: ShimmyParams, t1: float = T1, save_fn=None, adjoint=None):
+def pulse_batch(params: ShimmyParams, t1: float = T1, save_fn=None):
     """A batch of pulse runs in lockstep (:func:`memjax.simulate_batch`, fixed 2 ms steps),
     saving ``save_fn`` (default the nine indicator signals) at the 1 ms save times."""
     roads = jax.vmap(pulse_road)(params)
@@ -119,7 +123,7 @@ def pulse_batch(params: ShimmyParams, t1: float = T1, save_fn=None, adjoint=None
     return memjax.simulate_batch(
         integrated_system(), states, (params, roads), t1=t1, ts=save_times(t1),
         steps=int(round(t1 * STEPS_PER_SECOND)), solver=diffrax.Tsit5(),
-        save_fn=indicator_signals if save_fn is None else save_fn, adjoint=adjoint)
+        save_fn=indicator_signals if save_fn is None else save_fn)
 
 
 @functools.partial(jax.jit, static_argnames=("kind", "t1"))

@@ -374,10 +374,9 @@ def _batch_params_geometry(geometry, m_b, theta0):
                        (geometry[:, 0], geometry[:, 1], geometry[:, 2]))
 
 
-def _rms_ba_lockstep(geometry, m_b, theta0, adjoint=None):
+def _rms_ba_lockstep(geometry, m_b, theta0):
     """RMS body acceleration ``(B,)`` of a lockstep batch of fast-path pulse runs."""
-    sol = fp.pulse_batch(_batch_params_geometry(geometry, m_b, theta0), save_fn=_ba_signal,
-                         adjoint=adjoint)
+    sol = fp.pulse_batch(_batch_params_geometry(geometry, m_b, theta0), save_fn=_ba_signal)
     return jax.vmap(fp.rms)(sol.saved, sol.valid)
 
 
@@ -388,24 +387,22 @@ def derivatives_lockstep(size: int, repeats: int) -> dict:
     m_b, theta0 = fp.sweep_grid(size)
     mi = ShimmyParams().meminerter
     geometry = jnp.broadcast_to(jnp.stack([mi.D, mi.P_h, mi.r_h]), (size, 3))
-    steps = fp.solve_options("fast")["steps"]
-    adjoint = diffrax.RecursiveCheckpointAdjoint(checkpoints=steps + 1)
     forward = jax.jit(_rms_ba_lockstep)
-    grad = jax.jit(jax.value_and_grad(lambda g, m, th: jnp.sum(_rms_ba_lockstep(g, m, th,
-                                                                               adjoint))))
+    grad = jax.jit(jax.value_and_grad(lambda g, m, th: jnp.sum(_rms_ba_lockstep(g, m, th))))
+
     # jacfwd over the 3 geometry parameters, the same for every member: one tangent each.
     def jac(g, m, th):
         def of(g3):
-            return _rms_ba_lockstep(jnp.broadcast_to(g3, (size, 3)), m, th,
-                                    adjoint=diffrax.ForwardMode())
+            return _rms_ba_lockstep(jnp.broadcast_to(g3, (size, 3)), m, th)
         return jax.jacfwd(of)(g[0])
 
     jacfwd = jax.jit(jac)
     out = {"batch": size, "layout": "lockstep (memjax.simulate_batch)",
            "scalar": "RMS body acceleration over the 5 s pulse (fast path)",
            "wrt": ["meminerter.D", "meminerter.P_h", "meminerter.r_h"],
-           "reverse_adjoint": f"RecursiveCheckpointAdjoint(checkpoints={steps + 1})",
-           "forward_adjoint": "ForwardMode"}
+           "reverse_adjoint": "simulate_batch(checkpoint=True): every step start stored, "
+                              "each step recomputed once",
+           "forward_adjoint": "jax.jacfwd through the lockstep loop"}
     return _time_derivatives(out, forward, grad, jacfwd, (geometry, m_b, theta0), repeats)
 
 

@@ -1,34 +1,44 @@
-"""A batch of runs in lockstep: one diffrax solve whose state holds every member.
+"""A batch of runs in lockstep: one fixed-step loop whose state holds every member.
 
 ``jax.vmap(simulate)`` batches a whole diffrax solve: every member keeps its own step size
 and events, and the while loop of the solve selects, at every step, between the new and the
 old value of every member's carry. With equal fixed steps (``steps=``) all members take the
-same steps anyway, so :func:`simulate_batch` runs a single solve over the whole batch
-instead, with
+same steps anyway, so :func:`simulate_batch` runs one loop over the whole batch instead, with
 
-* the batch as the trailing axis of every array of the ODE state, and
+* the batch as the trailing axis of every array of the ODE state;
 * the vector field evaluated by :func:`memjax._elementwise.elementwise_batch`: the user's
   derived equations of motion for one member, turned into element-wise operations on batch
-  vectors (see that module), still derived from the user's L̄ and nothing else.
+  vectors (see that module), still derived from the user's L̄ and nothing else;
+* diffrax's explicit Runge-Kutta tableau with its stages unrolled
+  (:func:`memjax._unrolled.unrolled_stages`) and diffrax's dense output for the save times;
+* the loop itself a ``lax.scan`` over the steps, with the save times laid out on the steps
+  before compiling (each step evaluates its save slots, at constant positions when the save
+  grid is aligned with the step grid). On the shimmy model (256 members, 2 CPU devices, 5 s
+  pulse, nine signals saved every 1 ms) this loop ran 523-542 runs/s against 322-325 for
+  the same steps through ``diffrax.diffeqsolve`` with ``SaveAt(ts=...)`` (measured in one
+  process), whose generic step and save loops cost more than the vector field at this
+  layout.
 
-Per-member failures cannot end the shared solve, so they are handled the way a vectorised
+Per-member failures cannot end the shared loop, so they are handled the way a vectorised
 computation handles them: the conditions that end a :func:`memjax.simulate` run (a named
-constraint ``g <= 0``, a non-finite state, a mass matrix that is not positive definite) are
-checked at the start of every step, and a member for which one holds is frozen there: it
-keeps the state at the end of the step in which the condition became true, which is exactly
-where the boolean event of :func:`memjax.simulate` ends that run (same ``t_final``, same
-status, NaN after it). The other members are not affected: members never mix.
+constraint ``g <= 0``, a non-finite state, a mass matrix that is not positive definite) come
+with every evaluation of the vector field, and a member for which one holds at a step start is
+frozen there: it keeps the state at the end of the step in which the condition became true,
+which is exactly where the boolean event of :func:`memjax.simulate` ends that run (same
+``t_final``, same status, NaN after it). With a first-same-as-last tableau (Tsit5) the last
+stage is at the step end, so the check costs nothing extra. The other members are not
+affected: members never mix.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import ClassVar
 
 import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import lax
 
 from . import _status
@@ -66,65 +76,6 @@ def _member_functions(system, formulation, save_fn, with_accelerations):
     return rhs_failed, failures, save, from_ode
 
 
-class _Lockstep(diffrax.AbstractSolver):
-    """The explicit Runge-Kutta method of `method` on a batch in lockstep (batch as the
-    trailing axis of every leaf), its stages unrolled (as :class:`memjax.Unrolled`), with a
-    member frozen from the first step *start* at which it has failed.
-
-    This is what a boolean event does to one run in :func:`memjax.simulate` (the run ends at
-    the end of the step in which its condition became true, with that step's end state), done
-    per member: its state stays at that step end, and the solver state records the time
-    (``t_stop``; ``inf`` while it runs). The failure conditions come with every evaluation of
-    the vector field (`rhs_failed`), from the same state and mass-matrix factorisation; with a
-    first-same-as-last method (Tsit5) the last stage is at the step end, so the check at the
-    next step start costs nothing extra.
-    """
-
-    method: diffrax.AbstractERK
-    rhs_failed: Callable = eqx.field(static=True)  # (t, y, args) -> (ẏ, failed (B,))
-    term_structure: ClassVar = diffrax.AbstractTerm
-
-    @property
-    def interpolation_cls(self):  # type: ignore[override]
-        return self.method.interpolation_cls
-
-    def order(self, terms):
-        return self.method.order(terms)
-
-    def init(self, terms, t0, t1, y0, args):
-        f0, failed0 = self.rhs_failed(t0, y0, args)
-        return f0, failed0, jnp.full(failed0.shape, jnp.inf)
-
-    def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
-        tab = self.method.tableau
-        f0, failed0, t_stop = solver_state
-        if tab.fsal:
-            # After a jump in the vector field the stored last stage is stale.
-            f0, failed0 = lax.cond(made_jump, lambda: self.rhs_failed(t0, y0, args),
-                                   lambda: (f0, failed0))
-        else:
-            f0, failed0 = self.rhs_failed(t0, y0, args)
-        alive = ~failed0
-        t_stop = jnp.where(alive | (t_stop < jnp.inf), t_stop, t0)
-        y1, y_error, dense, (f1, failed1) = unrolled_stages(
-            tab, lambda t, y: self.rhs_failed(t, y, args), t0, t1, y0, f0, failed0)
-        if not tab.fsal:
-            f1, failed1 = self.rhs_failed(t1, y1, args)
-
-        def keep(new, old):
-            return jnp.where(alive, new, old)
-
-        # A frozen member keeps its state (and its stored derivative and failure). Its dense
-        # output is left as it is: its save times after t_stop are masked with NaN anyway.
-        y1 = jax.tree_util.tree_map(keep, y1, y0)
-        f1 = jax.tree_util.tree_map(keep, f1, f0)
-        failed1 = failed1 | ~alive
-        return y1, y_error, dense, (f1, failed1, t_stop), diffrax.RESULTS.successful
-
-    def func(self, terms, t0, y0, args):
-        return self.rhs_failed(t0, y0, args)[0]
-
-
 def _first_member(tree):
     return jax.tree_util.tree_map(lambda a: jax.ShapeDtypeStruct(a.shape[1:], a.dtype), tree)
 
@@ -137,9 +88,92 @@ def _to_leading(tree):
     return jax.tree_util.tree_map(lambda a: jnp.moveaxis(a, -1, 0), tree)
 
 
+def _save_slots(t0: float, t1: float, ts: np.ndarray, steps: int):
+    """Where each save time falls in the grid of `steps` equal steps from `t0` to `t1`.
+
+    A save time ``s`` in ``(t_i, t_{i+1}]`` is taken in step ``i`` at ``θ = (s − t_i)/h`` by
+    the step's dense output; ``s = t0`` is the initial state. Every step evaluates the same
+    number of save slots ``K`` (the most any step has); if every step has its save times at
+    the same positions (a save grid aligned with the step grid, the usual case) the positions
+    are constants of the compiled step (``thetas``), else they are read per step from a
+    ``(steps, K)`` table. Returns ``(thetas or None, table or None, K, index)``, where
+    ``index[j]`` is the position of save time ``j`` in ``[initial state, step 0 slot 0, ...,
+    step 0 slot K-1, step 1 slot 0, ...]``.
+    """
+    grid = np.linspace(t0, t1, steps + 1)
+    at_start = ts == t0
+    step = np.clip(np.searchsorted(grid, ts, side="left") - 1, 0, steps - 1)
+    theta = np.clip((ts - grid[step]) / (grid[step + 1] - grid[step]), 0.0, 1.0)
+    inner = np.flatnonzero(~at_start)
+    slot = np.zeros(ts.shape, int)
+    counts = np.zeros(steps, int)
+    for j in inner[np.argsort(ts[inner], kind="stable")]:
+        slot[j] = counts[step[j]]
+        counts[step[j]] += 1
+    k = int(counts.max()) if inner.size else 0
+    index = np.where(at_start, 0, 1 + step * k + slot)
+    table = np.zeros((steps, k))
+    table[step[inner], slot[inner]] = theta[inner]
+    regular = k > 0 and np.all(counts == k) and np.allclose(table, table[0], rtol=0, atol=1e-9)
+    if regular or k == 0:
+        return tuple(float(v) for v in table[0]) if k else (), None, k, index
+    return None, table, k, index
+
+
+def _lockstep(rhs_failed, save, tableau, interpolation_cls, t0, t1, steps, y0, args, slots,
+              checkpoint):
+    """The fixed-step loop of :func:`simulate_batch` (a ``lax.scan`` over the steps).
+
+    Returns the end state, ``t_stop`` per member (``inf`` while it runs), and the save values
+    at the slots of every step, leaves ``(steps, K, ..., B)``.
+    """
+    thetas, table, k, _ = slots
+    h = (t1 - t0) / steps
+    table = None if table is None else jnp.asarray(table)
+
+    def step(carry):
+        i, y_a, f_a, failed_a, t_stop = carry
+        # The grid of diffrax.StepTo(jnp.linspace(t0, t1, steps + 1)), from the step counter
+        # (a time read from an array by index in the loop measured 2.5x slower on the CPU).
+        t_a = t0 + i * h
+        t_b = jnp.where(i + 1 == steps, t1, t0 + (i + 1) * h)
+        alive = ~failed_a
+        t_stop = jnp.where(alive | (t_stop < jnp.inf), t_stop, t_a)
+        y_b, _, dense, (f_b, failed_b) = unrolled_stages(
+            tableau, lambda t, y: rhs_failed(t, y, args), t_a, t_b, y_a, f_a, failed_a)
+        if not tableau.fsal:
+            f_b, failed_b = rhs_failed(t_b, y_b, args)
+        interpolation = interpolation_cls(t0=t_a, t1=t_b, **dense)
+        positions = thetas if table is None else [table[i, j] for j in range(k)]
+        # A frozen member's dense output is left as it is: its save times after t_stop are
+        # masked with NaN anyway.
+        saved = [save(t_a + theta * h, interpolation.evaluate(t_a + theta * h), args)
+                 for theta in positions]
+        saved = jax.tree_util.tree_map(lambda *s: jnp.stack(s), *saved) if saved else None
+
+        def keep(new, old):
+            return jnp.where(alive, new, old)
+
+        # A frozen member keeps its state (and its stored derivative and failure).
+        y_b = jax.tree_util.tree_map(keep, y_b, y_a)
+        f_b = jax.tree_util.tree_map(keep, f_b, f_a)
+        return (i + 1, y_b, f_b, failed_b | ~alive, t_stop), saved
+
+    if checkpoint:
+        # Reverse mode stores each step's start (a few numbers per member) and recomputes the
+        # step; prevent_cse=False is safe (and faster) inside a scan.
+        step = jax.checkpoint(step, prevent_cse=False)
+    f0, failed0 = rhs_failed(t0, y0, args)
+    t_stop0 = jnp.full(failed0.shape, jnp.inf, dtype=h.dtype)
+    carry0 = (jnp.asarray(0), y0, f0, failed0, t_stop0)
+    (_, y_end, _, _, t_stop), saved = lax.scan(lambda c, _: step(c), carry0, None,
+                                               length=steps)
+    return y_end, t_stop, saved
+
+
 @eqx.filter_jit
-def _simulate_batch(system, state0, args, t0, t1, ts, *, steps, solver, formulation, save_fn,
-                    with_accelerations, adjoint):
+def _simulate_batch(system, state0, args, t0, t1, ts, slots, *, steps, solver, formulation,
+                    save_fn, with_accelerations, checkpoint):
     size = jax.tree_util.tree_leaves(state0)[0].shape[0]
     y0 = jax.vmap(lambda s, a: system.to_ode(t0, s, a, formulation))(state0, args)
     member_rhs_failed, member_failures, member_save, from_ode = _member_functions(
@@ -150,7 +184,7 @@ def _simulate_batch(system, state0, args, t0, t1, ts, *, steps, solver, formulat
     batched_failures = elementwise_batch(member_failures, t_ex, y_ex, args_ex)
     batched_save = elementwise_batch(member_save, t_ex, y_ex, args_ex)
 
-    # Jitted so that each is traced once, not once per Runge-Kutta stage and save time.
+    # Jitted so that each is traced once, not once per Runge-Kutta stage and save slot.
     @jax.jit
     def rhs_failed(t, y, a):
         return batched_rhs_failed(size, t, y, a)
@@ -159,28 +193,30 @@ def _simulate_batch(system, state0, args, t0, t1, ts, *, steps, solver, formulat
     def save(t, y, a):
         return batched_save(size, t, y, a)
 
-    grid = jnp.linspace(t0, t1, steps + 1)
-    saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts, fn=save), diffrax.SubSaveAt(t1=True)],
-                            solver_state=True)
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(lambda t, y, a: rhs_failed(t, y, a)[0]), _Lockstep(solver, rhs_failed),
-        t0=t0, t1=t1, dt0=None,
-        y0=_to_trailing(y0), args=_to_trailing(args), saveat=saveat,
-        stepsize_controller=diffrax.StepTo(ts=grid), adjoint=adjoint, max_steps=steps + 1,
-        throw=False)
-    saved = _to_leading(sol.ys[0])  # leaves (T, ..., B) -> (B, T, ...)
-    y_end_trailing = jax.tree_util.tree_map(lambda a: a[0], sol.ys[1])
-    _, _, t_stop = sol.solver_state
+    y0_t, args_t = _to_trailing(y0), _to_trailing(args)
+    y_end_trailing, t_stop, saved = _lockstep(
+        rhs_failed, save, solver.tableau, solver.interpolation_cls, t0, t1, steps, y0_t,
+        args_t, slots, checkpoint)
+    # All save values in the order of `index` (see _save_slots): the initial state's, then
+    # the slots of every step; leaves (1 + steps K, ..., B), then picked in the order of ts.
+    index = jnp.asarray(slots[3])
+    first = save(t0, y0_t, args_t)
+    if saved is None:
+        flat = jax.tree_util.tree_map(lambda a: a[None], first)
+    else:
+        flat = jax.tree_util.tree_map(
+            lambda a, s: jnp.concatenate([a[None], s.reshape((-1,) + s.shape[2:])])
+            if s.size else jnp.zeros((1 + s.shape[0] * s.shape[1],) + s.shape[2:], s.dtype),
+            first, saved)
+    saved = _to_leading(jax.tree_util.tree_map(lambda a: a[index], flat))  # (B, T, ...)
     # A member that failed in the last step has no later step start to record it.
-    end_failures = batched_failures(size, t1, y_end_trailing, _to_trailing(args))  # (C, B)
+    end_failures = batched_failures(size, t1, y_end_trailing, args_t)  # (C, B)
     t_stop = jnp.where((t_stop == jnp.inf) & jnp.any(end_failures, axis=0), t1, t_stop)
     failed_run = t_stop < jnp.inf
     t_final = jnp.where(failed_run, t_stop, t1)
     # The cause: the first condition that holds at the state where the member stopped.
     codes = _failure_codes(system)
-    solver_ok = sol.result == diffrax.RESULTS.successful
-    status = jnp.where(failed_run, codes[jnp.argmax(end_failures, axis=0)],
-                       jnp.where(solver_ok, _status.SUCCESS, _status.SOLVER_FAILED))
+    status = jnp.where(failed_run, codes[jnp.argmax(end_failures, axis=0)], _status.SUCCESS)
     valid = ts[None, :] <= t_final[:, None]
 
     def mask(a):
@@ -212,7 +248,7 @@ def simulate_batch(
     formulation: str = "momentum",
     accelerations: bool = True,
     save_fn: Callable[[Scalar, State, Args], PyTree] | None = None,
-    adjoint: diffrax.AbstractAdjoint | None = None,
+    checkpoint: bool = True,
 ) -> Solution:
     """A batch of runs with equal fixed steps, in lockstep (jit-compiled); the fast path.
 
@@ -225,14 +261,19 @@ def simulate_batch(
     - `system`: an :class:`~memjax.IntegratedLagrangian` or :class:`~memjax.ClassicalLagrangian`.
     - `state0`, `args`: the batch: every array leaf has a leading batch axis of the same
       length ``B`` (as for ``jax.vmap``).
-    - `t1`, `t0`, `ts`: end and start time (the same for all members) and save times
-      (default ``[t0, t1]``).
+    - `t1`, `t0`, `ts`: end and start time (the same for all members) and save times in
+      ``[t0, t1]`` (default ``[t0, t1]``), all concrete values (not traced): the save times
+      are laid out on the steps when the loop is compiled. Each save time is taken from the
+      dense output of the step it falls in, as ``diffrax.SaveAt(ts=...)`` does.
     - `steps`: number of equal steps from `t0` to `t1` (``diffrax.StepTo``).
     - `solver`: an explicit diffrax Runge-Kutta solver (default ``Tsit5()``), run with its
       stages unrolled (as :class:`memjax.Unrolled`: the same method, without diffrax's stage
       buffer, which costs more than the vector field on a large batch).
     - `formulation`, `accelerations`, `save_fn`: as for :func:`memjax.simulate`.
-    - `adjoint`: diffrax adjoint (default ``RecursiveCheckpointAdjoint``).
+    - `checkpoint`: in reverse mode, store only the state at every step start and recompute
+      the step (default; memory ``steps × state size`` per member) instead of every
+      intermediate value of every step. Forward mode (``jax.jvp``, ``jax.jacfwd``) works
+      either way.
 
     **Returns:**
 
@@ -246,7 +287,18 @@ def simulate_batch(
     """
     if not (isinstance(steps, int) and steps >= 1):
         raise ValueError(f"steps must be an integer >= 1 (got {steps!r})")
-    t0, t1, ts = _check_problem(system, state0, formulation, t0, t1, ts, steps)
+    times = {"t0": t0, "t1": t1, "ts": ts}
+    traced = [name for name, v in times.items() if isinstance(v, jax.core.Tracer)]
+    if traced:
+        raise ValueError(f"{', '.join(traced)} must be concrete (NumPy arrays or numbers, not "
+                         "traced inside jax.jit): simulate_batch lays the save times out on "
+                         "the steps when it compiles the loop")
+    t0_f, t1_f = float(np.asarray(t0)), float(np.asarray(t1))
+    ts_np = np.array([t0_f, t1_f]) if ts is None else np.asarray(ts, dtype=float)
+    t0, t1, _ = _check_problem(system, state0, formulation, t0, t1, ts_np, steps)
+    if ts_np.size and not (ts_np.min() >= t0_f and ts_np.max() <= t1_f):
+        raise ValueError(f"ts must lie in [t0, t1] = [{t0_f}, {t1_f}] (got values from "
+                         f"{ts_np.min()} to {ts_np.max()})")
     leaves = jax.tree_util.tree_leaves((state0, args))
     sizes = {jnp.shape(leaf)[0] if jnp.ndim(leaf) else None for leaf in leaves}
     if len(sizes) != 1 or None in sizes:
@@ -258,7 +310,7 @@ def simulate_batch(
     if not isinstance(solver, diffrax.AbstractERK):
         raise ValueError(f"solver must be an explicit diffrax Runge-Kutta solver "
                          f"(diffrax.AbstractERK, e.g. Tsit5()), got {type(solver).__name__}")
-    adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
-    return _simulate_batch(system, state0, args, t0, t1, ts, steps=steps, solver=solver,
+    slots = _save_slots(t0_f, t1_f, ts_np, steps)
+    return _simulate_batch(system, state0, args, t0, t1, ts_np, slots, steps=steps, solver=solver,
                            formulation=formulation, save_fn=save_fn,
-                           with_accelerations=accelerations, adjoint=adjoint)
+                           with_accelerations=accelerations, checkpoint=bool(checkpoint))

@@ -181,6 +181,73 @@ def test_simulate_batch_gradient_equals_vmap_gradient():
     assert np.all(np.abs(np.asarray(g_batch)) > 0)
 
 
+# Save times between the steps: two per step (the midpoint from the dense output, the step
+# end), and an irregular set (none in some steps, three in others, some on the step grid).
+TS_HALF = jnp.linspace(0.0, 1.0, 2 * STEPS + 1)
+TS_IRREGULAR = np.sort(np.concatenate([
+    [0.0, 0.005, 0.5, 1.0], np.random.default_rng(3).uniform(0.0, 1.0, 37),
+    [0.1201, 0.1202, 0.1203]]))
+
+
+def test_save_slots_layout():
+    thetas, table, k, index = memjax._batch._save_slots(0.0, 1.0, np.asarray(TS_HALF), STEPS)
+    assert table is None and k == 2
+    np.testing.assert_allclose(thetas, [0.5, 1.0], rtol=0, atol=1e-12)
+    # save j: 0 is the initial state, then step (j - 1) // 2, slot (j - 1) % 2
+    np.testing.assert_array_equal(index, np.arange(2 * STEPS + 1))
+    thetas, table, k, index = memjax._batch._save_slots(0.0, 1.0, TS_IRREGULAR, STEPS)
+    assert thetas is None and k == 3 and table.shape == (STEPS, 3)
+    grid = np.linspace(0.0, 1.0, STEPS + 1)
+    for j, t in enumerate(TS_IRREGULAR):
+        if index[j] == 0:
+            assert t == 0.0
+            continue
+        step, slot = divmod(index[j] - 1, k)
+        assert grid[step] < t <= grid[step + 1]
+        assert abs(grid[step] + table[step, slot] * (grid[1] - grid[0]) - t) < 1e-15
+
+
+@pytest.mark.parametrize("ts", [TS_HALF, TS_IRREGULAR], ids=["two_per_step", "irregular"])
+def test_simulate_batch_saves_between_steps_equal_vmap(ts):
+    """Save times inside the steps come from the step's dense output, as diffrax's
+    SaveAt(ts=...) in simulate takes them."""
+    devices = _devices(jnp.array([1.0, 1.0, 1.1, 0.9]))
+    states = _states(V0)
+    batch = simulate_batch(SYSTEM, states, devices, t1=1.0, ts=ts, steps=STEPS)
+    single = jax.jit(jax.vmap(lambda s, d: simulate(SYSTEM, s, d, t1=1.0, ts=ts,
+                                                    steps=STEPS)))(states, devices)
+    assert batch.status.tolist() == single.status.tolist()
+    np.testing.assert_array_equal(batch.valid, single.valid)
+    for field in ("x", "v", "zeta"):
+        a, b = getattr(batch.state, field), getattr(single.state, field)
+        np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
+        np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-14, err_msg=field)
+
+
+def test_simulate_batch_forward_mode_equals_reverse_mode():
+    """jax.jacfwd through the lockstep loop (no diffrax adjoint involved) against jax.grad."""
+    states = _states(jnp.array([0.1, 0.12, 0.08]))
+
+    def rms_sum(log_scale):
+        d_scale = jnp.exp(log_scale) * jnp.array([1.0, 1.05, 0.95])
+        sol = simulate_batch(SYSTEM, states, _devices(d_scale), t1=1.0, ts=TS, steps=STEPS)
+        return jnp.sum(jnp.sqrt(jnp.mean(sol.accelerations[:, :, 0] ** 2, axis=1)))
+
+    forward = jax.jit(jax.jacfwd(rms_sum))(0.0)
+    reverse = jax.jit(jax.grad(rms_sum))(0.0)
+    np.testing.assert_allclose(forward, reverse, rtol=1e-11)
+    assert abs(float(forward)) > 0
+
+
+def test_simulate_batch_needs_concrete_save_times():
+    with pytest.raises(ValueError, match="ts must be concrete"):
+        jax.jit(lambda ts: simulate_batch(SYSTEM, _states(V0), _devices(jnp.ones(4)), t1=1.0,
+                                          ts=ts, steps=10).t_final)(TS)
+    with pytest.raises(ValueError, match=r"ts must lie in \[t0, t1\]"):
+        simulate_batch(SYSTEM, _states(V0), _devices(jnp.ones(4)), t1=1.0, steps=10,
+                       ts=jnp.array([0.0, 1.5]))
+
+
 @pytest.mark.parametrize("bad, match", [
     (dict(steps=0), "steps"),
     (dict(formulation="energy"), "formulation"),
