@@ -193,8 +193,9 @@ def test_save_slots_layout():
     thetas, table, k, index = memjax._batch._save_slots(0.0, 1.0, np.asarray(TS_HALF), STEPS)
     assert table is None and k == 2
     np.testing.assert_allclose(thetas, [0.5, 1.0], rtol=0, atol=1e-12)
-    # save j: 0 is the initial state, then step (j - 1) // 2, slot (j - 1) % 2
-    np.testing.assert_array_equal(index, np.arange(2 * STEPS + 1))
+    # save j: 0 is the initial state, then step (j - 1) // 2, slot (j - 1) % 2: the order of
+    # the loop, so no reordering (index None)
+    assert index is None
     thetas, table, k, index = memjax._batch._save_slots(0.0, 1.0, TS_IRREGULAR, STEPS)
     assert thetas is None and k == 3 and table.shape == (STEPS, 3)
     grid = np.linspace(0.0, 1.0, STEPS + 1)
