@@ -260,7 +260,7 @@ def simulate_batch(
     """A batch of runs with equal fixed steps, in lockstep (jit-compiled); the fast path.
 
     The same results as ``jax.vmap`` of :func:`memjax.simulate` with ``steps=steps`` (to
-    floating-point rounding), computed as one solve over the whole batch: see
+    floating-point rounding), computed as one fixed-step loop over the whole batch: see
     :mod:`memjax._batch`. Use it for sweeps and studies with fixed steps.
 
     **Arguments:**
@@ -272,7 +272,8 @@ def simulate_batch(
       ``[t0, t1]`` (default ``[t0, t1]``), all concrete values (not traced): the save times
       are laid out on the steps when the loop is compiled. Each save time is taken from the
       dense output of the step it falls in, as ``diffrax.SaveAt(ts=...)`` does.
-    - `steps`: number of equal steps from `t0` to `t1` (``diffrax.StepTo``).
+    - `steps`: number of equal steps from `t0` to `t1` (the grid of
+      ``diffrax.StepTo(jnp.linspace(t0, t1, steps + 1))``).
     - `solver`: an explicit diffrax Runge-Kutta solver (default ``Tsit5()``), run with its
       stages unrolled (as :class:`memjax.Unrolled`: the same method, without diffrax's stage
       buffer, which costs more than the vector field on a large batch).
