@@ -5,10 +5,10 @@ Everything here calls :func:`memjax.simulate_batch` or :func:`memjax.simulate` o
 L̄ by autodiff; nothing model-specific is written out. What makes it fast is only how the
 solve is set up:
 
-- **Lockstep** (:func:`memjax.simulate_batch`): one solve over the whole batch, the batch as
-  the trailing axis of every array, the derived vector field evaluated as element-wise
-  operations on batch vectors, the Runge-Kutta stages unrolled, one ``lax.scan`` over the
-  steps with the save times laid out on them. The
+- **Lockstep** (:func:`memjax.simulate_batch`): one ``lax.scan`` over the fixed steps for the
+  whole batch, the batch as the trailing axis of every array, the derived vector field
+  evaluated as element-wise operations on batch vectors, the Runge-Kutta stages unrolled,
+  the save times laid out on the steps. The
   ``"fast_vmap"`` kind is the same method as ``jax.vmap`` of :func:`memjax.simulate`, kept for
   comparison.
 

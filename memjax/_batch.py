@@ -205,7 +205,7 @@ def _simulate_batch(system, state0, args, t0, t1, ts, slots, *, steps, solver, f
         args_t, slots, checkpoint)
     # All save values, leaves (B, 1 + steps K, ...): the initial state's, then the slots of
     # every step (see _save_slots); then picked in the order of ts, unless that is this order.
-    thetas, table, k, index = slots
+    _, _, k, index = slots
     first = _to_leading(save(t0, y0_t, args_t))
 
     def history(a, s):
