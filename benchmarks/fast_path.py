@@ -24,10 +24,13 @@ solve is set up:
 - **Save only what the indicators need** (``save_fn=``): the nine indicator signals (two of
   them accelerations) are evaluated inside the solve at the 1 ms save times, instead of
   keeping the 29-component state and evaluating the accelerations in a second pass.
+- **Reduce inside the loop** (``reduction=memjax.Extrema()``): the running maximum and minimum
+  of each signal over the save times, instead of the ``(B, 5001, 9)`` history that the PTP
+  would be taken from afterwards (``kind="fast_history"`` keeps it, for comparison).
 - **The detected mass-matrix structure** of :func:`memjax.shimmy.integrated_system`.
 
 The indicators are those of :mod:`memjax.shimmy._indicators` (PTP over the 1 ms save grid of
-:func:`memjax.shimmy.simulate_shimmy`), computed from the saved signals.
+:func:`memjax.shimmy.simulate_shimmy`): maximum minus minimum of the saved signals.
 """
 
 from __future__ import annotations
@@ -115,24 +118,30 @@ def pulse_run(params: ShimmyParams, kind: str = "fast", t1: float = T1, adjoint=
                            **solve_options(kind, t1))
 
 
-def pulse_batch(params: ShimmyParams, t1: float = T1, save_fn=None):
+def pulse_batch(params: ShimmyParams, t1: float = T1, save_fn=None, reduction=None):
     """A batch of pulse runs in lockstep (:func:`memjax.simulate_batch`, fixed 2 ms steps),
-    saving ``save_fn`` (default the nine indicator signals) at the 1 ms save times."""
+    saving ``save_fn`` (default the nine indicator signals) at the 1 ms save times, or folding
+    them into `reduction`."""
     roads = jax.vmap(pulse_road)(params)
     states = jax.vmap(initial_state)(params)
     return memjax.simulate_batch(
         integrated_system(), states, (params, roads), t1=t1, ts=save_times(t1),
         steps=int(round(t1 * STEPS_PER_SECOND)), solver=diffrax.Tsit5(),
-        save_fn=indicator_signals if save_fn is None else save_fn)
+        save_fn=indicator_signals if save_fn is None else save_fn, reduction=reduction)
 
 
 @functools.partial(jax.jit, static_argnames=("kind", "t1"))
 def pulse_ptp(params: ShimmyParams, kind: str = "fast", t1: float = T1):
     """PTP indicators ``(B, 9)`` and status ``(B,)`` of a batch of pulse runs; `params` has a
     leading batch axis on every array leaf (see :func:`batch_params`). ``kind="fast"`` runs
-    the batch in lockstep (:func:`pulse_batch`); the other kinds are ``jax.vmap`` of
-    :func:`pulse_run`."""
+    the batch in lockstep (:func:`pulse_batch`) with the extrema taken inside the loop,
+    ``"fast_history"`` the same keeping the saved history and taking the PTP from it; the
+    other kinds are ``jax.vmap`` of :func:`pulse_run`."""
     if kind == "fast":
+        sol = pulse_batch(params, t1, reduction=memjax.Extrema())
+        high, low = sol.saved
+        return high - low, sol.status
+    if kind == "fast_history":
         sol = pulse_batch(params, t1)
         return jax.vmap(ptp)(sol.saved, sol.valid), sol.status
 

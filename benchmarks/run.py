@@ -10,9 +10,10 @@ Prints a table and writes ``benchmarks/results.json`` (``--out`` to change). Wha
   sizes 1 ... 4096 over parameter variations (sprung mass 600-960 kg, i.e. no to full load,
   and initial shimmy angle 0.01-0.03 rad), each run ending with its nine PTP indicators. The
   fast path of ``benchmarks/fast_path.py``: fixed 2 ms Tsit5 steps, the batch in lockstep
-  (``memjax.simulate_batch``), only the indicator signals saved; ``pulse_sims_per_s`` is the
-  best batch size. ``pulse_vmap_256`` is the same method as ``jax.vmap`` of
-  ``memjax.simulate`` at batch 256, in the same run.
+  (``memjax.simulate_batch``), only the indicator signals saved and their extrema taken inside
+  the loop (``memjax.Extrema``); ``pulse_sims_per_s`` is the best batch size.
+  ``pulse_history`` is the same loop keeping the saved history, and ``pulse_vmap`` the same
+  method as ``jax.vmap`` of ``memjax.simulate``, both at batch 256, in the same run.
 - ``accuracy``: the fast path's PTP indicators against the adaptive Tsit5 reference at
   rtol 1e-9 / atol 1e-12, on the nominal case and four corners of the sweep (max relative
   difference); the same for adaptive rtol 1e-6 and for SciPy.
@@ -31,8 +32,10 @@ Prints a table and writes ``benchmarks/results.json`` (``--out`` to change). Wha
   gradient programs.
 
 Times are wall-clock with ``jax.block_until_ready``. Every program is compiled ahead of time,
-so no run time contains compilation; batches up to 256 take the best of 2-3 runs after a
-warm-up run, the longer runs (batch 1024 and 4096, random road, derivatives) one run each.
+so no run time contains compilation; for the pulse curve, batches up to 256 take the best of
+3 runs after a warm-up run and batch 1024 and 4096 the best of 2 runs, in each of two passes
+through all sizes (the best of both counts: the shared machine's speed drifts over tens of
+seconds); the other figures come from one pass.
 The machine is shared: the load average at the start and end is recorded with the results.
 
 Batch layout: run as a script, this sets ``XLA_FLAGS`` (unless already set) to one
@@ -214,20 +217,26 @@ def accuracy(fast_b1) -> dict:
 
 # -- throughput ------------------------------------------------------------------------------
 
-def pulse_curve(sizes, repeats_for) -> tuple[dict, dict, object]:
-    curve, compile_s, fast_b1 = {}, {}, None
+def pulse_curve(sizes, repeats_for, passes: int = 2) -> tuple[dict, dict, object]:
+    """Pulse runs per second for each batch size: the best over `passes` passes through all
+    sizes (each pass the best of ``repeats_for(size)`` runs). The machine is shared and its
+    speed changes over tens of seconds (the same program measured 380-513 runs/s at batch 256
+    in runs minutes apart), so the passes are spread in time rather than run back to back."""
+    curve, compile_s, exes = {}, {}, {}
     for size in sizes:
         batch = shard(fp.batch_params(*fp.sweep_grid(size)), size)
-        exe, c = compiled(fp.pulse_ptp, batch, kind="fast")
-        repeats, warm = repeats_for(size)
-        t, (_, status) = timed(exe, batch, repeats=repeats, warmup=warm)
-        assert np.all(np.asarray(status) == 0), "a fast-path run failed"
-        curve[size] = size / t
-        compile_s[size] = c
-        if size == 1:
-            fast_b1 = exe
-        log(f"  pulse fast path  batch {size:5d}: {size / t:8.1f} sims/s  "
-            f"({t:.3f} s per batch, compile {c:.1f} s)")
+        exes[size] = (compiled(fp.pulse_ptp, batch, kind="fast"), batch)
+        compile_s[size] = exes[size][0][1]
+    for n in range(passes):
+        for size in sizes:
+            (exe, c), batch = exes[size]
+            repeats, warm = repeats_for(size)
+            t, (_, status) = timed(exe, batch, repeats=repeats, warmup=warm and n == 0)
+            assert np.all(np.asarray(status) == 0), "a fast-path run failed"
+            curve[size] = max(curve.get(size, 0.0), size / t)
+            log(f"  pulse fast path  batch {size:5d}, pass {n + 1}: {size / t:8.1f} sims/s  "
+                f"({t:.3f} s per batch, compile {c:.1f} s)")
+    fast_b1 = exes[sizes[0]][0][0] if sizes[0] == 1 else None
     return curve, compile_s, fast_b1
 
 
@@ -375,9 +384,12 @@ def _batch_params_geometry(geometry, m_b, theta0):
 
 
 def _rms_ba_lockstep(geometry, m_b, theta0):
-    """RMS body acceleration ``(B,)`` of a lockstep batch of fast-path pulse runs."""
-    sol = fp.pulse_batch(_batch_params_geometry(geometry, m_b, theta0), save_fn=_ba_signal)
-    return jax.vmap(fp.rms)(sol.saved, sol.valid)
+    """RMS body acceleration ``(B,)`` of a lockstep batch of fast-path pulse runs: the mean of
+    its square folded in inside the loop (``memjax.Mean``)."""
+    sol = fp.pulse_batch(_batch_params_geometry(geometry, m_b, theta0),
+                         save_fn=lambda t, s, a: _ba_signal(t, s, a) ** 2,
+                         reduction=memjax.Mean())
+    return jnp.sqrt(sol.saved)
 
 
 def derivatives_lockstep(size: int, repeats: int) -> dict:
@@ -401,8 +413,10 @@ def derivatives_lockstep(size: int, repeats: int) -> dict:
            "scalar": "RMS body acceleration over the 5 s pulse (fast path)",
            "wrt": ["meminerter.D", "meminerter.P_h", "meminerter.r_h"],
            "reverse_adjoint": "simulate_batch(checkpoint=True): every step start stored, "
-                              "each step recomputed once",
-           "forward_adjoint": "jax.jacfwd through the lockstep loop"}
+                              "each step recomputed once; in reverse mode the stages run as "
+                              "a loop (unroll=None)",
+           "forward_adjoint": "jax.jacfwd through the lockstep loop (stages unrolled)",
+           "forward_run": "the stages unrolled (the fastest forward run)"}
     return _time_derivatives(out, forward, grad, jacfwd, (geometry, m_b, theta0), repeats)
 
 
@@ -446,6 +460,9 @@ def table(results: dict) -> str:
                                           f"(batch {results['pulse_best_batch']})"),
             ("pulse curve sims/s", ", ".join(f"{k}: {v:.1f}"
                                              for k, v in results["pulse_curve"].items())),
+            ("lockstep, history kept sims/s",
+             f"{results['pulse_history']['sims_per_s']:.1f} "
+             f"(batch {results['pulse_history']['batch']})"),
             ("jax.vmap(simulate) sims/s", f"{results['pulse_vmap']['sims_per_s']:.1f} "
                                           f"(batch {results['pulse_vmap']['batch']})"),
             ("adaptive rtol 1e-6 sims/s", f"{results['adaptive_rtol1e-6']['sims_per_s']:.1f} "
@@ -500,11 +517,11 @@ def main(argv=None) -> dict:
 
     def repeats_for(size):
         # (repeats, warm-up run). Every program is compiled ahead of time, so a first run
-        # carries no compilation; the two largest batches (0.5-4 min a run) get one run.
-        if size >= 1024:
-            return 1, False
-        if size >= 256 or quick:
+        # carries no compilation; the two largest batches (3-10 s a run) get no warm-up.
+        if quick:
             return 2, True
+        if size >= 1024:
+            return 2, False
         return 3, True
 
     log("pulse curve (fast path):")
@@ -525,6 +542,14 @@ def main(argv=None) -> dict:
                              "max_rel_diff_lockstep_vs_vmap": max_rel(ptp_lock, ptp_vmap)}
     log(f"  jax.vmap(simulate), batch {size}: {size / t:.1f} sims/s; lockstep vs vmap PTP "
         f"max rel diff {results['pulse_vmap']['max_rel_diff_lockstep_vs_vmap']:.1e}")
+    # The same lockstep loop keeping the saved history (the PTP taken from it afterwards).
+    exe, c = compiled(fp.pulse_ptp, batch, kind="fast_history")
+    t, (ptp_hist, _) = timed(exe, batch, repeats=1 if quick else 2, warmup=True)
+    results["pulse_history"] = {"batch": size, "sims_per_s": size / t, "compile_s": c,
+                                "max_rel_diff_vs_extrema_in_loop": max_rel(ptp_hist, ptp_lock)}
+    log(f"  lockstep keeping the history, batch {size}: {size / t:.1f} sims/s; PTP vs the "
+        f"in-loop extrema max rel diff "
+        f"{results['pulse_history']['max_rel_diff_vs_extrema_in_loop']:.1e}")
 
     log("accuracy (PTP indicators vs adaptive rtol 1e-9):")
     acc = accuracy(fast_b1)
@@ -568,7 +593,7 @@ def main(argv=None) -> dict:
     results["derivatives_vmap"] = derivatives(size, repeats=1)
     log(f"  jax.vmap(simulate): grad/forward "
         f"{results['derivatives_vmap']['grad_over_forward']:.2f}")
-    results["derivatives"] = derivatives_lockstep(size, repeats=1)
+    results["derivatives"] = derivatives_lockstep(size, repeats=1 if quick else 3)
     d = results["derivatives"]
     results.update(grad_over_forward=d["grad_over_forward"],
                    jacfwd_over_forward=d["jacfwd_over_forward"],

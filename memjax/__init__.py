@@ -15,6 +15,9 @@ from . import shimmy as shimmy  # noqa: E402
 from . import sweep as sweep  # noqa: E402
 from ._batch import simulate_batch as simulate_batch  # noqa: E402
 from ._elementwise import elementwise_batch as elementwise_batch  # noqa: E402
+from ._reduction import AbstractReduction as AbstractReduction  # noqa: E402
+from ._reduction import Extrema as Extrema  # noqa: E402
+from ._reduction import Mean as Mean  # noqa: E402
 from ._selfadjoint import SelfAdjointReport as SelfAdjointReport  # noqa: E402
 from ._selfadjoint import check_self_adjoint as check_self_adjoint  # noqa: E402
 from ._simulate import Solution as Solution  # noqa: E402

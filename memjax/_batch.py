@@ -17,7 +17,9 @@ same steps anyway, so :func:`simulate_batch` runs one loop over the whole batch 
   pulse, nine signals saved every 1 ms) this loop ran 523-542 runs/s against 322-325 for
   the same steps through ``diffrax.diffeqsolve`` with ``SaveAt(ts=...)`` (measured in one
   process), whose generic step and save loops cost more than the vector field at this
-  layout.
+  layout;
+* optionally (``reduction=``, :mod:`memjax._reduction`) the saved values folded into a
+  summary per member inside the loop, instead of a ``(B, T, ...)`` history.
 
 Per-member failures cannot end the shared loop, so they are handled the way a vectorised
 computation handles them: the conditions that end a :func:`memjax.simulate` run (a named
@@ -33,6 +35,7 @@ affected: members never mix.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import NamedTuple
 
 import diffrax
 import equinox as eqx
@@ -44,9 +47,10 @@ from jax import lax
 from . import _status
 from ._custom_types import Args, Array, Float, PyTree, Scalar
 from ._elementwise import elementwise_batch
+from ._reduction import AbstractReduction
 from ._simulate import Solution, _check_problem, _conditions, _failure_codes, _failures
 from ._system import AbstractLagrangianSystem, State
-from ._unrolled import Unrolled, unrolled_stages
+from ._unrolled import Unrolled, rolled_stages, unrolled_stages
 
 
 def _member_functions(system, formulation, save_fn, with_accelerations):
@@ -76,6 +80,21 @@ def _member_functions(system, formulation, save_fn, with_accelerations):
     return rhs_failed, failures, save, from_ode
 
 
+def _in_reverse_mode(tree) -> bool:
+    """Whether a leaf of `tree` carries the tracer of JAX's reverse mode (``jax.grad`` and
+    ``jax.vjp`` linearize their function; forward mode, ``jax.jvp``/``jax.jacfwd``, has its
+    own tracer), looking through other transformations' tracers (``vmap``)."""
+    for leaf in jax.tree_util.tree_leaves(tree):
+        seen = 0
+        while isinstance(leaf, jax.core.Tracer) and seen < 32:
+            if type(leaf).__name__ == "LinearizeTracer":
+                return True
+            # A batching tracer holds the value it maps over; a jit tracer holds nothing.
+            leaf = getattr(leaf, "val", None)
+            seen += 1
+    return False
+
+
 def _first_member(tree):
     return jax.tree_util.tree_map(lambda a: jax.ShapeDtypeStruct(a.shape[1:], a.dtype), tree)
 
@@ -88,7 +107,16 @@ def _to_leading(tree):
     return jax.tree_util.tree_map(lambda a: jnp.moveaxis(a, -1, 0), tree)
 
 
-def _save_slots(t0: float, t1: float, ts: np.ndarray, steps: int):
+class _Slots(NamedTuple):
+    thetas: tuple | None  # the K slot positions of every step, if they are the same
+    table: np.ndarray | None  # else (steps, K): the slot positions of each step
+    k: int  # slots per step
+    index: np.ndarray | None  # position of each save time in the loop's order (None: same)
+    counts: np.ndarray | None  # (steps,) save times per step (None: K in every step)
+    initial: int  # how many save times are t0 (taken from the initial state)
+
+
+def _save_slots(t0: float, t1: float, ts: np.ndarray, steps: int) -> _Slots:
     """Where each save time falls in the grid of `steps` equal steps from `t0` to `t1`.
 
     A save time ``s`` in ``(t_i, t_{i+1}]`` is taken in step ``i`` at ``θ = (s − t_i)/h`` by
@@ -96,9 +124,10 @@ def _save_slots(t0: float, t1: float, ts: np.ndarray, steps: int):
     number of save slots ``K`` (the most any step has); if every step has its save times at
     the same positions (a save grid aligned with the step grid, the usual case) the positions
     are constants of the compiled step (``thetas``), else they are read per step from a
-    ``(steps, K)`` table. Returns ``(thetas or None, table or None, K, index)``, where
-    ``index[j]`` is the position of save time ``j`` in ``[initial state, step 0 slot 0, ...,
-    step 0 slot K-1, step 1 slot 0, ...]``, or ``None`` where that is the order of `ts`.
+    ``(steps, K)`` table, and a step with fewer save times than ``K`` evaluates unused slots
+    (at ``θ = 0``; ``counts`` says how many are used). ``index[j]`` is the position of save
+    time ``j`` in ``[initial state, step 0 slot 0, ..., step 0 slot K-1, step 1 slot 0, ...]``,
+    or ``None`` where that is the order of `ts`.
     """
     grid = np.linspace(t0, t1, steps + 1)
     at_start = ts == t0
@@ -117,45 +146,126 @@ def _save_slots(t0: float, t1: float, ts: np.ndarray, steps: int):
     regular = k > 0 and np.all(counts == k) and np.allclose(table, table[0], rtol=0, atol=1e-9)
     if np.array_equal(index, np.arange(1 + steps * k)):
         index = None  # the save times are in the order the loop produces them
+    initial = int(np.count_nonzero(at_start))
     if regular or k == 0:
-        return tuple(float(v) for v in table[0]) if k else (), None, k, index
-    return None, table, k, index
+        return _Slots(tuple(float(v) for v in table[0]) if k else (), None, k, index, None,
+                      initial)
+    return _Slots(None, table, k, index, counts, initial)
 
 
-def _lockstep(rhs_failed, save, tableau, interpolation_cls, t0, t1, steps, y0, args, slots,
-              checkpoint):
+def _dense_weights(interpolation_cls, stages: int, theta: float):
+    """Weights ``(w_y0, w_y1, w_k)`` with which `interpolation_cls` (a diffrax dense output
+    built from ``y0``, ``y1`` and the stage increments ``k``) gives the state at ``θ`` of a
+    step: ``y(θ) = w_y0 y0 + w_y1 y1 + Σ_i w_k[i] k_i``, or ``None`` if it is not that linear
+    map (checked at a random point, with a step length other than the unit one the weights
+    are found with).
+
+    Found at trace time from the interpolation itself, so that a save slot at a constant
+    position is a handful of multiply-adds that XLA fuses into the save, instead of the
+    interpolation's polynomial in θ and product with the stacked stages (measured on the
+    shimmy pulse at batch 256, best of 4 runs in alternating processes on a noisy 2-core
+    machine: 510-536 against 449-488 runs/s).
+    """
+
+    def at(y0, y1, k, dt=1.0):
+        interp = interpolation_cls(t0=jnp.asarray(0.0), t1=jnp.asarray(dt), y0=jnp.asarray(y0),
+                                   y1=jnp.asarray(y1), k=jnp.asarray(k))
+        return float(interp.evaluate(jnp.asarray(theta * dt)))
+
+    try:
+        with jax.ensure_compile_time_eval():
+            eye = np.eye(stages)
+            w_y0, w_y1 = at(1.0, 0.0, np.zeros(stages)), at(0.0, 1.0, np.zeros(stages))
+            w_k = [at(0.0, 0.0, eye[i]) for i in range(stages)]
+            rng = np.random.default_rng(0)
+            y0, y1, k = rng.normal(), rng.normal(), rng.normal(size=stages)
+            direct = at(y0, y1, k, dt=0.37)
+    except Exception:  # an interpolation of another form: evaluated as it is, in the loop
+        return None
+    combined = w_y0 * y0 + w_y1 * y1 + float(np.dot(w_k, k))
+    if not np.isclose(direct, combined, rtol=1e-12, atol=1e-12):
+        return None
+    return w_y0, w_y1, tuple(w_k)
+
+
+def _weighted(y0, y1, ks, weights):
+    """``w_y0 y0 + w_y1 y1 + Σ w_k[i] k_i`` over PyTrees, skipping zero weights."""
+    w_y0, w_y1, w_k = weights
+    terms = [(w, k) for w, k in zip(w_k, ks) if w != 0.0]
+
+    def leaf(a, b, *kl):
+        out = w_y0 * a if w_y0 != 1.0 else a
+        if w_y1 != 0.0:
+            out = out + w_y1 * b
+        for (w, _), k in zip(terms, kl):
+            out = out + w * k
+        return out
+
+    return jax.tree_util.tree_map(leaf, y0, y1, *[k for _, k in terms])
+
+
+def _lockstep(rhs_failed, save, update, tableau, interpolation_cls, t0, t1, steps, y0, args,
+              slots, acc0, checkpoint, unroll):
     """The fixed-step loop of :func:`simulate_batch` (a ``lax.scan`` over the steps).
 
-    Returns the end state, ``t_stop`` per member (``inf`` while it runs), and the save values
-    at the slots of every step, leaves ``(steps, B, K, ...)``.
+    Returns the end state, ``t_stop`` per member (``inf`` while it runs), and either the save
+    values at the slots of every step, leaves ``(steps, B, K, ...)`` (`update` None), or the
+    accumulator `acc0` with the save values of the steps folded in by `update`.
     """
-    thetas, table, k, _ = slots
+    thetas, table, k = slots.thetas, slots.table, slots.k
     h = (t1 - t0) / steps
     table = None if table is None else jnp.asarray(table)
+    counts = None if slots.counts is None else jnp.asarray(slots.counts)
+    stages = len(tableau.c) + 1
+    weights = ({} if thetas is None else
+               {theta: _dense_weights(interpolation_cls, stages, theta) for theta in thetas})
 
     def step(carry):
-        i, y_a, f_a, failed_a, t_stop = carry
+        i, y_a, f_a, failed_a, t_stop, acc = carry
         # The grid of diffrax.StepTo(jnp.linspace(t0, t1, steps + 1)), from the step counter
         # (a time read from an array by index in the loop measured 2.5x slower on the CPU).
         t_a = t0 + i * h
         t_b = jnp.where(i + 1 == steps, t1, t0 + (i + 1) * h)
         alive = ~failed_a
         t_stop = jnp.where(alive | (t_stop < jnp.inf), t_stop, t_a)
-        y_b, _, dense, (f_b, failed_b) = unrolled_stages(
+        y_b, _, dense, (f_b, failed_b) = (unrolled_stages if unroll else rolled_stages)(
             tableau, lambda t, y: rhs_failed(t, y, args), t_a, t_b, y_a, f_a, failed_a)
         if not tableau.fsal:
             f_b, failed_b = rhs_failed(t_b, y_b, args)
         interpolation = interpolation_cls(t0=t_a, t1=t_b, **dense)
+        ks = [jax.tree_util.tree_map(lambda k: k[j], dense["k"]) for j in range(stages)]
+
+        def state_at(theta):
+            if table is None and theta == 1.0:
+                # The step end: the step's end state itself, which the dense output
+                # reproduces to rounding there.
+                return y_b
+            w = None if table is not None else weights[theta]
+            if w is None:
+                return interpolation.evaluate(t_a + theta * h)
+            return _weighted(dense["y0"], dense["y1"], ks, w)
+
         positions = thetas if table is None else [table[i, j] for j in range(k)]
         # A frozen member's dense output is left as it is: its save times after t_stop are
         # masked with NaN anyway.
-        saved = [save(t_a + theta * h, interpolation.evaluate(t_a + theta * h), args)
-                 for theta in positions]
-        # Batch first already here, (B, K, ...): the transpose of the whole saved history to
-        # the (B, T, ...) of a Solution afterwards then moves blocks of K values, not single
-        # values (measured on the shimmy pulse: 54 instead of 167 ms per 256 runs).
-        saved = (jax.tree_util.tree_map(lambda *s: jnp.moveaxis(jnp.stack(s), -1, 0), *saved)
-                 if saved else None)
+        saved = [save(t_b if (table is None and theta == 1.0) else t_a + theta * h,
+                      state_at(theta), args) for theta in positions]
+        if update is not None:
+            # Fold the slots in, in time order; only a running member's save times in this
+            # step are reached (a member found failed at t_a stopped there), and only the
+            # used slots of a step are save times.
+            for j, value in enumerate(saved):
+                take = alive if counts is None else alive & (j < counts[i])
+                acc = jax.tree_util.tree_map(lambda new, old: jnp.where(take, new, old),
+                                             update(acc, value), acc)
+            saved = None
+        elif saved:
+            # Batch first already here, (B, K, ...): the transpose of the whole saved history
+            # to the (B, T, ...) of a Solution afterwards then moves blocks of K values, not
+            # single values (measured on the shimmy pulse: 54 instead of 167 ms per 256 runs).
+            saved = jax.tree_util.tree_map(lambda *s: jnp.moveaxis(jnp.stack(s), -1, 0), *saved)
+        else:
+            saved = None
 
         def keep(new, old):
             return jnp.where(alive, new, old)
@@ -163,7 +273,7 @@ def _lockstep(rhs_failed, save, tableau, interpolation_cls, t0, t1, steps, y0, a
         # A frozen member keeps its state (and its stored derivative and failure).
         y_b = jax.tree_util.tree_map(keep, y_b, y_a)
         f_b = jax.tree_util.tree_map(keep, f_b, f_a)
-        return (i + 1, y_b, f_b, failed_b | ~alive, t_stop), saved
+        return (i + 1, y_b, f_b, failed_b | ~alive, t_stop, acc), saved
 
     if checkpoint:
         # Reverse mode stores each step's start (a few numbers per member) and recomputes the
@@ -171,15 +281,15 @@ def _lockstep(rhs_failed, save, tableau, interpolation_cls, t0, t1, steps, y0, a
         step = jax.checkpoint(step, prevent_cse=False)
     f0, failed0 = rhs_failed(t0, y0, args)
     t_stop0 = jnp.full(failed0.shape, jnp.inf, dtype=h.dtype)
-    carry0 = (jnp.asarray(0), y0, f0, failed0, t_stop0)
-    (_, y_end, _, _, t_stop), saved = lax.scan(lambda c, _: step(c), carry0, None,
-                                               length=steps)
-    return y_end, t_stop, saved
+    carry0 = (jnp.asarray(0), y0, f0, failed0, t_stop0, acc0)
+    (_, y_end, _, _, t_stop, acc), saved = lax.scan(lambda c, _: step(c), carry0, None,
+                                                    length=steps)
+    return y_end, t_stop, (saved if update is None else acc)
 
 
 @eqx.filter_jit
 def _simulate_batch(system, state0, args, t0, t1, ts, slots, *, steps, solver, formulation,
-                    save_fn, with_accelerations, checkpoint):
+                    save_fn, with_accelerations, reduction, checkpoint, unroll):
     size = jax.tree_util.tree_leaves(state0)[0].shape[0]
     y0 = jax.vmap(lambda s, a: system.to_ode(t0, s, a, formulation))(state0, args)
     member_rhs_failed, member_failures, member_save, from_ode = _member_functions(
@@ -200,22 +310,36 @@ def _simulate_batch(system, state0, args, t0, t1, ts, slots, *, steps, solver, f
         return batched_save(size, t, y, a)
 
     y0_t, args_t = _to_trailing(y0), _to_trailing(args)
+    first_t = save(t0, y0_t, args_t)
+    if reduction is None:
+        update, acc0 = None, None
+    else:
+        # The reduction is written for one member: mapped over the trailing batch axis.
+        update = jax.vmap(reduction.update, in_axes=-1, out_axes=-1)
+        acc0 = jax.vmap(reduction.init, in_axes=-1, out_axes=-1)(first_t)
+        for _ in range(slots.initial):  # save times at t0: the initial state, always reached
+            acc0 = update(acc0, first_t)
     y_end_trailing, t_stop, saved = _lockstep(
-        rhs_failed, save, solver.tableau, solver.interpolation_cls, t0, t1, steps, y0_t,
-        args_t, slots, checkpoint)
-    # All save values, leaves (B, 1 + steps K, ...): the initial state's, then the slots of
-    # every step (see _save_slots); then picked in the order of ts, unless that is this order.
-    _, _, k, index = slots
-    first = _to_leading(save(t0, y0_t, args_t))
+        rhs_failed, save, update, solver.tableau, solver.interpolation_cls, t0, t1, steps,
+        y0_t, args_t, slots, acc0, checkpoint, unroll)
+    if reduction is not None:
+        saved = _to_leading(jax.vmap(reduction.finish, in_axes=-1, out_axes=-1)(saved))
+    else:
+        # All save values, leaves (B, 1 + steps K, ...): the initial state's, then the slots
+        # of every step (see _save_slots); then picked in the order of ts, unless that is
+        # this order.
+        k, index = slots.k, slots.index
+        first = _to_leading(first_t)
 
-    def history(a, s):
-        s = jnp.moveaxis(s, 0, 1)  # (B, steps, K, ...)
-        return jnp.concatenate([a[:, None], s.reshape((size, steps * k) + s.shape[3:])], axis=1)
+        def history(a, s):
+            s = jnp.moveaxis(s, 0, 1)  # (B, steps, K, ...)
+            return jnp.concatenate([a[:, None], s.reshape((size, steps * k) + s.shape[3:])],
+                                   axis=1)
 
-    saved = (jax.tree_util.tree_map(lambda a: a[:, None], first) if saved is None
-             else jax.tree_util.tree_map(history, first, saved))
-    if index is not None:
-        saved = jax.tree_util.tree_map(lambda a: jnp.take(a, index, axis=1), saved)
+        saved = (jax.tree_util.tree_map(lambda a: a[:, None], first) if saved is None
+                 else jax.tree_util.tree_map(history, first, saved))
+        if index is not None:
+            saved = jax.tree_util.tree_map(lambda a: jnp.take(a, index, axis=1), saved)
     # A member that failed in the last step has no later step start to record it.
     end_failures = batched_failures(size, t1, y_end_trailing, args_t)  # (C, B)
     t_stop = jnp.where((t_stop == jnp.inf) & jnp.any(end_failures, axis=0), t1, t_stop)
@@ -229,14 +353,15 @@ def _simulate_batch(system, state0, args, t0, t1, ts, slots, *, steps, solver, f
     def mask(a):
         return jnp.where(valid.reshape(valid.shape + (1,) * (a.ndim - 2)), a, jnp.nan)
 
-    saved = jax.tree_util.tree_map(mask, saved)
+    if reduction is None:
+        saved = jax.tree_util.tree_map(mask, saved)
     y_end = _to_leading(y_end_trailing)
     final_state = jax.vmap(lambda t, y, a: from_ode(t, y, a)[0])(t_final, y_end, args)
     # Steps taken while running (the step at whose start a member was found failed is not).
     num_steps = jnp.round((t_final - t0) / (t1 - t0) * steps).astype(int)
     common = dict(ts=ts, status=status, t_final=t_final, final_state=final_state,
                   num_steps=num_steps, messages=system.status_messages)
-    if save_fn is not None:
+    if save_fn is not None or reduction is not None:
         return Solution(state=None, accelerations=None, saved=saved, **common)
     states, acc = saved
     return Solution(state=states, accelerations=acc, **common)
@@ -255,7 +380,9 @@ def simulate_batch(
     formulation: str = "momentum",
     accelerations: bool = True,
     save_fn: Callable[[Scalar, State, Args], PyTree] | None = None,
+    reduction: AbstractReduction | None = None,
     checkpoint: bool = True,
+    unroll: bool | None = None,
 ) -> Solution:
     """A batch of runs with equal fixed steps, in lockstep (jit-compiled); the fast path.
 
@@ -278,14 +405,28 @@ def simulate_batch(
       stages unrolled (as :class:`memjax.Unrolled`: the same method, without diffrax's stage
       buffer, which costs more than the vector field on a large batch).
     - `formulation`, `accelerations`, `save_fn`: as for :func:`memjax.simulate`.
+    - `reduction`: a :class:`memjax.AbstractReduction` (e.g. :class:`memjax.Extrema`,
+      :class:`memjax.Mean`): fold the saved values (what `save_fn` returns, else
+      ``(state, accelerations)``) of the save times each run reached into one result per
+      member inside the loop, instead of keeping their history. ``Solution.saved`` is then
+      that result (leading batch axis), and ``state`` and ``accelerations`` are ``None``.
     - `checkpoint`: in reverse mode, store only the state at every step start and recompute
       the step (default; memory ``steps × state size`` per member) instead of every
       intermediate value of every step. Forward mode (``jax.jvp``, ``jax.jacfwd``) works
       either way.
+    - `unroll`: run the Runge-Kutta stages as straight-line code (``True``: the fastest forward
+      run, and forward mode, ``jax.jvp``/``jax.jacfwd``) or as a loop over the stages
+      (``False``: one copy of the vector field's adjoint in the program, with which reverse
+      mode compiled about 2.8x and ran 1.6-1.8x faster on the shimmy pulse; see
+      :func:`memjax._unrolled.rolled_stages`). The default ``None`` unrolls except in reverse
+      mode (when `state0` or `args` hold the tracers of ``jax.grad``/``jax.vjp``); inside a
+      ``jax.jit`` that is differentiated from outside that cannot be seen, so pass
+      ``unroll=False`` there. The results are the same to rounding either way.
 
     **Returns:**
 
     A :class:`~memjax.Solution` whose fields have a leading batch axis (``ts`` is shared).
+    With a `reduction`, its ``saved`` is the reduction's result.
 
     **Failures.** As in :func:`memjax.simulate`: a member stops at the end of the step in which
     it left the domain of the model (a named constraint, a non-finite state, a mass matrix
@@ -318,7 +459,13 @@ def simulate_batch(
     if not isinstance(solver, diffrax.AbstractERK):
         raise ValueError(f"solver must be an explicit diffrax Runge-Kutta solver "
                          f"(diffrax.AbstractERK, e.g. Tsit5()), got {type(solver).__name__}")
+    if reduction is not None and not isinstance(reduction, AbstractReduction):
+        raise ValueError(f"reduction must be a memjax.AbstractReduction (e.g. memjax.Extrema()) "
+                         f"or None, got {type(reduction).__name__}")
+    if unroll is None:
+        unroll = not _in_reverse_mode((state0, args))
     slots = _save_slots(t0_f, t1_f, ts_np, steps)
     return _simulate_batch(system, state0, args, t0, t1, ts_np, slots, steps=steps, solver=solver,
                            formulation=formulation, save_fn=save_fn,
-                           with_accelerations=accelerations, checkpoint=bool(checkpoint))
+                           with_accelerations=accelerations, reduction=reduction,
+                           checkpoint=bool(checkpoint), unroll=bool(unroll))

@@ -84,6 +84,42 @@ def test_unrolled_tsit5_equals_diffrax_tsit5():
         memjax.Unrolled(diffrax.Kvaerno5())
 
 
+@pytest.mark.parametrize("solver", [diffrax.Tsit5(), diffrax.Dopri5(), diffrax.Heun()],
+                         ids=lambda s: type(s).__name__)
+def test_rolled_stages_equal_unrolled_stages(solver):
+    """The stage loop and the straight-line stages are the same step: end state, stage
+    increments (the dense output) and the last stage's value."""
+    from memjax._unrolled import rolled_stages, unrolled_stages
+
+    def fn(t, y):
+        f = {"a": y["b"] * jnp.cos(t), "b": -jnp.sin(y["a"]) - 0.3 * y["b"]}
+        return f, jnp.sum(f["a"])
+
+    y0 = {"a": jnp.array([0.3, -1.2]), "b": jnp.array([0.5, 0.1])}
+    f0, aux0 = fn(0.2, y0)
+    got = rolled_stages(solver.tableau, fn, 0.2, 0.35, y0, f0, aux0)
+    ref = unrolled_stages(solver.tableau, fn, 0.2, 0.35, y0, f0, aux0)
+    for a, b in zip(jax.tree_util.tree_leaves((got[0], got[2], got[3])),
+                    jax.tree_util.tree_leaves((ref[0], ref[2], ref[3]))):
+        np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-15)
+
+
+def test_reverse_mode_is_detected_from_the_inputs():
+    """simulate_batch's default (unroll=None) rolls the stages under jax.grad / jax.vjp only."""
+    seen = []
+
+    def f(x):
+        seen.append(memjax._batch._in_reverse_mode(x))
+        return jnp.sum(x**2)
+
+    x = jnp.ones(3)
+    jax.grad(f)(x)
+    jax.jit(jax.grad(lambda y: jnp.sum(jax.vmap(f)(y))))(x)
+    jax.jacfwd(f)(x)
+    jax.vmap(f)(x)
+    assert seen == [True, True, False, False]
+
+
 # -- simulate_batch against jax.vmap(simulate) ------------------------------------------------
 M, K, C = 10.0, 1000.0, 5.0
 
@@ -190,15 +226,18 @@ TS_IRREGULAR = np.sort(np.concatenate([
 
 
 def test_save_slots_layout():
-    thetas, table, k, index = memjax._batch._save_slots(0.0, 1.0, np.asarray(TS_HALF), STEPS)
-    assert table is None and k == 2
-    np.testing.assert_allclose(thetas, [0.5, 1.0], rtol=0, atol=1e-12)
+    slots = memjax._batch._save_slots(0.0, 1.0, np.asarray(TS_HALF), STEPS)
+    assert slots.table is None and slots.k == 2 and slots.counts is None
+    assert slots.initial == 1
+    np.testing.assert_allclose(slots.thetas, [0.5, 1.0], rtol=0, atol=1e-12)
     # save j: 0 is the initial state, then step (j - 1) // 2, slot (j - 1) % 2: the order of
     # the loop, so no reordering (index None)
-    assert index is None
-    thetas, table, k, index = memjax._batch._save_slots(0.0, 1.0, TS_IRREGULAR, STEPS)
-    assert thetas is None and k == 3 and table.shape == (STEPS, 3)
+    assert slots.index is None
+    thetas, table, k, index, counts, initial = memjax._batch._save_slots(
+        0.0, 1.0, TS_IRREGULAR, STEPS)
+    assert thetas is None and k == 3 and table.shape == (STEPS, 3) and initial == 1
     grid = np.linspace(0.0, 1.0, STEPS + 1)
+    used = np.zeros((STEPS, k), bool)
     for j, t in enumerate(TS_IRREGULAR):
         if index[j] == 0:
             assert t == 0.0
@@ -206,6 +245,25 @@ def test_save_slots_layout():
         step, slot = divmod(index[j] - 1, k)
         assert grid[step] < t <= grid[step + 1]
         assert abs(grid[step] + table[step, slot] * (grid[1] - grid[0]) - t) < 1e-15
+        used[step, slot] = True
+    # The used slots of each step are its first counts[step].
+    np.testing.assert_array_equal(used, np.arange(k)[None, :] < counts[:, None])
+
+
+@pytest.mark.parametrize("solver", [diffrax.Tsit5(), diffrax.Dopri5(), diffrax.Heun()],
+                         ids=lambda s: type(s).__name__)
+def test_dense_output_weights_reproduce_the_interpolation(solver):
+    """The constant weights of a save slot give what diffrax's dense output gives there."""
+    stages = len(solver.tableau.c) + 1
+    rng = np.random.default_rng(5)
+    y0, y1, k = rng.normal(size=3), rng.normal(size=3), rng.normal(size=(stages, 3))
+    for theta in (0.25, 0.5, 0.8):
+        w_y0, w_y1, w_k = memjax._batch._dense_weights(solver.interpolation_cls, stages, theta)
+        interp = solver.interpolation_cls(t0=jnp.asarray(2.0), t1=jnp.asarray(2.5),
+                                          y0=jnp.asarray(y0), y1=jnp.asarray(y1),
+                                          k=jnp.asarray(k))
+        np.testing.assert_allclose(w_y0 * y0 + w_y1 * y1 + np.asarray(w_k) @ k,
+                                   interp.evaluate(2.0 + 0.5 * theta), rtol=1e-13, atol=1e-14)
 
 
 @pytest.mark.parametrize("ts", [TS_HALF, TS_IRREGULAR], ids=["two_per_step", "irregular"])
@@ -225,8 +283,84 @@ def test_simulate_batch_saves_between_steps_equal_vmap(ts):
         np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-14, err_msg=field)
 
 
+# -- reductions along the run ------------------------------------------------------------------
+# Save times for the reductions: irregular, without t0, one time twice.
+TS_REDUCE = np.sort(np.concatenate([TS_IRREGULAR[1:], [0.5]]))
+
+
+def _saved_signals(t, state, device):
+    return {"x": state.x[0], "v2": state.v[0] ** 2}
+
+
+@pytest.mark.parametrize("ts", [TS, TS_REDUCE], ids=["on_the_steps", "irregular"])
+def test_reductions_equal_the_reduced_history(ts):
+    """Extrema and Mean folded inside the loop equal NumPy's max/min/mean over the history
+    that jax.vmap(simulate) saves, over the save times each run reached (member 1 fails)."""
+    devices = _devices(jnp.array([1.0, 1.0, 1.1, 0.9]))
+    states = _states(V0)
+    run = jax.jit(lambda s, d, r: simulate_batch(SYSTEM, s, d, t1=1.0, ts=ts, steps=STEPS,
+                                                 save_fn=_saved_signals, reduction=r),
+                  static_argnums=2)
+    extrema, mean = run(states, devices, memjax.Extrema()), run(states, devices, memjax.Mean())
+    single = jax.jit(jax.vmap(lambda s, d: simulate(SYSTEM, s, d, t1=1.0, ts=ts, steps=STEPS,
+                                                    save_fn=_saved_signals)))(states, devices)
+    assert extrema.status.tolist() == single.status.tolist()
+    assert extrema.status.tolist() == [0, memjax._status.FIRST_CONSTRAINT, 0, 0]
+    assert extrema.state is None and extrema.accelerations is None
+    valid = np.asarray(single.valid)
+    assert not valid[1].all() and valid[0].all()
+    for name in ("x", "v2"):
+        history = np.where(valid, np.asarray(single.saved[name]), np.nan)
+        high, low = extrema.saved[0][name], extrema.saved[1][name]
+        assert high.shape == low.shape == mean.saved[name].shape == (4,)
+        np.testing.assert_allclose(high, np.nanmax(history, axis=1), rtol=1e-11, atol=1e-14)
+        np.testing.assert_allclose(low, np.nanmin(history, axis=1), rtol=1e-11, atol=1e-14)
+        np.testing.assert_allclose(mean.saved[name], np.nanmean(history, axis=1), rtol=1e-11)
+
+
+def test_reduction_gradient_equals_history_gradient():
+    """Reverse mode through a reduction (the RMS of the acceleration as the Mean of its
+    square) against reverse mode through the saved history, reduced afterwards."""
+    states = _states(jnp.array([0.1, 0.12, 0.08]))
+
+    def rms(d_scale, reduce):
+        kwargs = dict(save_fn=lambda t, s, d: SYSTEM.accelerations(t, s, d)[0] ** 2)
+        if reduce:
+            kwargs["reduction"] = memjax.Mean()
+        sol = simulate_batch(SYSTEM, states, _devices(d_scale), t1=1.0, ts=TS, steps=STEPS,
+                             **kwargs)
+        return jnp.sqrt(sol.saved if reduce else jnp.mean(sol.saved, axis=1))
+
+    scales = jnp.array([1.0, 1.05, 0.95])
+    value, grad = jax.jit(jax.value_and_grad(lambda s: jnp.sum(rms(s, True))))(scales)
+    value_h, grad_h = jax.jit(jax.value_and_grad(lambda s: jnp.sum(rms(s, False))))(scales)
+    np.testing.assert_allclose(value, value_h, rtol=1e-12)
+    np.testing.assert_allclose(grad, grad_h, rtol=1e-11)
+    assert np.all(np.abs(np.asarray(grad)) > 0)
+
+
+def test_simulate_batch_rejects_a_reduction_that_is_not_one():
+    with pytest.raises(ValueError, match="reduction must be a memjax.AbstractReduction"):
+        simulate_batch(SYSTEM, _states(V0), _devices(jnp.ones(4)), t1=1.0, steps=10,
+                       reduction=jnp.max)
+
+
+def test_simulate_batch_stage_loop_equals_straight_line_stages(both_paths):
+    """unroll=False (the stages as a loop, reverse mode's default) gives the unrolled run."""
+    batch, _ = both_paths
+    rolled = jax.jit(lambda s, d: simulate_batch(SYSTEM, s, d, t1=1.0, ts=TS, steps=STEPS,
+                                                 unroll=False))(
+        _states(V0), _devices(jnp.array([1.0, 1.0, 1.1, 0.9])))
+    assert rolled.status.tolist() == batch.status.tolist()
+    np.testing.assert_array_equal(rolled.t_final, batch.t_final)
+    np.testing.assert_allclose(rolled.state.x, batch.state.x, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(rolled.accelerations, batch.accelerations, rtol=1e-11,
+                               atol=1e-12)
+
+
 def test_simulate_batch_forward_mode_equals_reverse_mode():
-    """jax.jacfwd through the lockstep loop (no diffrax adjoint involved) against jax.grad."""
+    """jax.jacfwd through the lockstep loop (no diffrax adjoint involved; the stages unrolled)
+    against jax.grad (the stages as a loop)."""
     states = _states(jnp.array([0.1, 0.12, 0.08]))
 
     def rms_sum(log_scale):
