@@ -1,6 +1,6 @@
 """Throughput, gradient cost and accuracy of memjax on the shimmy model (paper Section 6.2).
 
-    python benchmarks/run.py            # the full benchmark (about 10 minutes on 2 cores)
+    python benchmarks/run.py            # the full benchmark (about 6 minutes on 2 cores)
     python benchmarks/run.py --quick    # a smoke test of every measurement (smaller batches)
 
 Prints a table and writes ``benchmarks/results.json`` (``--out`` to change). What is measured
