@@ -235,21 +235,23 @@ def _lockstep(rhs_failed, save, update, tableau, interpolation_cls, t0, t1, step
         interpolation = interpolation_cls(t0=t_a, t1=t_b, **dense)
         ks = [jax.tree_util.tree_map(lambda k: k[j], dense["k"]) for j in range(stages)]
 
-        def state_at(theta):
-            if table is None and theta == 1.0:
+        def slot(theta):
+            """The time and the state of the save slot at θ of this step."""
+            t = t_a + theta * h
+            if table is not None:  # θ read from the table: a traced value
+                return t, interpolation.evaluate(t)
+            if theta == 1.0:
                 # The step end: the step's end state itself, which the dense output
                 # reproduces to rounding there.
-                return y_b
-            w = None if table is not None else weights[theta]
-            if w is None:
-                return interpolation.evaluate(t_a + theta * h)
-            return _weighted(dense["y0"], dense["y1"], ks, w)
+                return t_b, y_b
+            w = weights[theta]
+            return t, (interpolation.evaluate(t) if w is None
+                       else _weighted(dense["y0"], dense["y1"], ks, w))
 
         positions = thetas if table is None else [table[i, j] for j in range(k)]
         # A frozen member's dense output is left as it is: its save times after t_stop are
         # masked with NaN anyway.
-        saved = [save(t_b if (table is None and theta == 1.0) else t_a + theta * h,
-                      state_at(theta), args) for theta in positions]
+        saved = [save(*slot(theta), args) for theta in positions]
         if update is not None:
             # Fold the slots in, in time order; only a running member's save times in this
             # step are reached (a member found failed at t_a stopped there), and only the
