@@ -60,24 +60,26 @@ def _member_functions(system, formulation, save_fn, with_accelerations):
         return system.from_ode(t, y, args, formulation)
 
     def rhs_failed(t, y, args):
-        # The right-hand side and whether any condition of `failures` holds, from one state and
-        # one factorisation of the mass matrix (the solve of the right-hand side).
+        # The right-hand side, whether any condition of `failures` holds, and the physical
+        # state, from one factorisation of the mass matrix (the solve of the right-hand side).
         f, ok, state = system._rhs_and_state(t, y, args, formulation)
-        return f, jnp.any(_conditions(system, t, y, state, ok, args))
+        return f, (jnp.any(_conditions(system, t, y, state, ok, args)), state)
 
     def failures(t, y, args):
         # The conditions of `memjax._simulate._failures`, in its order.
         return _failures(system, formulation, from_ode, t, y, args)
 
-    def save(t, y, args):
-        state, _ = from_ode(t, y, args)
+    def save_state(t, state, args):
         if save_fn is not None:
             return save_fn(t, state, args)
         if with_accelerations:
             return state, system.accelerations(t, state, args)
         return state, None
 
-    return rhs_failed, failures, save, from_ode
+    def save(t, y, args):
+        return save_state(t, from_ode(t, y, args)[0], args)
+
+    return rhs_failed, failures, save, save_state, from_ode
 
 
 def _in_reverse_mode(tree) -> bool:
@@ -204,8 +206,8 @@ def _weighted(y0, y1, ks, weights):
     return jax.tree_util.tree_map(leaf, y0, y1, *[k for _, k in terms])
 
 
-def _lockstep(rhs_failed, save, update, tableau, interpolation_cls, t0, t1, steps, y0, args,
-              slots, acc0, checkpoint, unroll):
+def _lockstep(rhs_failed, save, save_state, update, tableau, interpolation_cls, t0, t1, steps,
+              y0, args, slots, acc0, checkpoint, unroll):
     """The fixed-step loop of :func:`simulate_batch` (a ``lax.scan`` over the steps).
 
     Returns the end state, ``t_stop`` per member (``inf`` while it runs), and either the save
@@ -220,6 +222,12 @@ def _lockstep(rhs_failed, save, update, tableau, interpolation_cls, t0, t1, step
     weights = ({} if thetas is None else
                {theta: _dense_weights(interpolation_cls, stages, theta) for theta in thetas})
 
+    # The physical state that each vector field evaluation finds on the way (the velocities
+    # solved from the mass matrix): the state at the step end comes with the last stage of
+    # a first-same-as-last tableau, for the save slot there.
+    state_ex = jax.eval_shape(rhs_failed, t0, y0, args)[1][1]
+    no_state = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), state_ex)
+
     def step(carry):
         i, y_a, f_a, failed_a, t_stop, acc = carry
         # The grid of diffrax.StepTo(jnp.linspace(t0, t1, steps + 1)), from the step counter
@@ -228,30 +236,35 @@ def _lockstep(rhs_failed, save, update, tableau, interpolation_cls, t0, t1, step
         t_b = jnp.where(i + 1 == steps, t1, t0 + (i + 1) * h)
         alive = ~failed_a
         t_stop = jnp.where(alive | (t_stop < jnp.inf), t_stop, t_a)
-        y_b, _, dense, (f_b, failed_b) = (unrolled_stages if unroll else rolled_stages)(
-            tableau, lambda t, y: rhs_failed(t, y, args), t_a, t_b, y_a, f_a, failed_a)
+        y_b, _, dense, (f_b, (failed_b, state_b)) = (
+            unrolled_stages if unroll else rolled_stages)(
+            tableau, lambda t, y: rhs_failed(t, y, args), t_a, t_b, y_a, f_a,
+            (failed_a, no_state))
         if not tableau.fsal:
-            f_b, failed_b = rhs_failed(t_b, y_b, args)
+            f_b, (failed_b, state_b) = rhs_failed(t_b, y_b, args)
         interpolation = interpolation_cls(t0=t_a, t1=t_b, **dense)
         ks = [jax.tree_util.tree_map(lambda k: k[j], dense["k"]) for j in range(stages)]
 
-        def slot(theta):
-            """The time and the state of the save slot at θ of this step."""
+        def saved_at(theta):
+            """The save values at the slot at θ of this step."""
             t = t_a + theta * h
             if table is not None:  # θ read from the table: a traced value
-                return t, interpolation.evaluate(t)
+                return save(t, interpolation.evaluate(t), args)
             if theta == 1.0:
                 # The step end: the step's end state itself, which the dense output
-                # reproduces to rounding there.
-                return t_b, y_b
+                # reproduces to rounding there, with the physical state that the last stage
+                # solved for (the mass matrix is not factored again there; on the shimmy
+                # pulse at batch 256, measured in one process: 569-592 against 553-536
+                # runs/s).
+                return save_state(t_b, state_b, args)
             w = weights[theta]
-            return t, (interpolation.evaluate(t) if w is None
-                       else _weighted(dense["y0"], dense["y1"], ks, w))
+            return save(t, (interpolation.evaluate(t) if w is None
+                            else _weighted(dense["y0"], dense["y1"], ks, w)), args)
 
         positions = thetas if table is None else [table[i, j] for j in range(k)]
         # A frozen member's dense output is left as it is: its save times after t_stop are
         # masked with NaN anyway.
-        saved = [save(*slot(theta), args) for theta in positions]
+        saved = [saved_at(theta) for theta in positions]
         if update is not None:
             # Fold the slots in, in time order; only a running member's save times in this
             # step are reached (a member found failed at t_a stopped there), and only the
@@ -281,7 +294,7 @@ def _lockstep(rhs_failed, save, update, tableau, interpolation_cls, t0, t1, step
         # Reverse mode stores each step's start (a few numbers per member) and recomputes the
         # step; prevent_cse=False is safe (and faster) inside a scan.
         step = jax.checkpoint(step, prevent_cse=False)
-    f0, failed0 = rhs_failed(t0, y0, args)
+    f0, (failed0, _) = rhs_failed(t0, y0, args)
     t_stop0 = jnp.full(failed0.shape, jnp.inf, dtype=h.dtype)
     carry0 = (jnp.asarray(0), y0, f0, failed0, t_stop0, acc0)
     (_, y_end, _, _, t_stop, acc), saved = lax.scan(lambda c, _: step(c), carry0, None,
@@ -294,23 +307,22 @@ def _simulate_batch(system, state0, args, t0, t1, ts, slots, *, steps, solver, f
                     save_fn, with_accelerations, reduction, checkpoint, unroll):
     size = jax.tree_util.tree_leaves(state0)[0].shape[0]
     y0 = jax.vmap(lambda s, a: system.to_ode(t0, s, a, formulation))(state0, args)
-    member_rhs_failed, member_failures, member_save, from_ode = _member_functions(
-        system, formulation, save_fn, with_accelerations)
+    member_rhs_failed, member_failures, member_save, member_save_state, from_ode = (
+        _member_functions(system, formulation, save_fn, with_accelerations))
     t_ex = jax.ShapeDtypeStruct((), t0.dtype)
     y_ex, args_ex = _first_member(y0), _first_member(args)
     batched_rhs_failed = elementwise_batch(member_rhs_failed, t_ex, y_ex, args_ex)
     batched_failures = elementwise_batch(member_failures, t_ex, y_ex, args_ex)
     batched_save = elementwise_batch(member_save, t_ex, y_ex, args_ex)
+    state_ex = jax.eval_shape(lambda t, y, a: from_ode(t, y, a)[0], t_ex, y_ex, args_ex)
+    batched_save_state = elementwise_batch(member_save_state, t_ex, state_ex, args_ex)
 
     # Jitted so that each is traced once, not once per Runge-Kutta stage and save slot.
-    @jax.jit
-    def rhs_failed(t, y, a):
-        return batched_rhs_failed(size, t, y, a)
+    def once(batched):
+        return jax.jit(lambda t, y, a: batched(size, t, y, a))
 
-    @jax.jit
-    def save(t, y, a):
-        return batched_save(size, t, y, a)
-
+    rhs_failed, save, save_state = map(once, (batched_rhs_failed, batched_save,
+                                              batched_save_state))
     y0_t, args_t = _to_trailing(y0), _to_trailing(args)
     first_t = save(t0, y0_t, args_t)
     if reduction is None:
@@ -322,8 +334,8 @@ def _simulate_batch(system, state0, args, t0, t1, ts, slots, *, steps, solver, f
         for _ in range(slots.initial):  # save times at t0: the initial state, always reached
             acc0 = update(acc0, first_t)
     y_end_trailing, t_stop, saved = _lockstep(
-        rhs_failed, save, update, solver.tableau, solver.interpolation_cls, t0, t1, steps,
-        y0_t, args_t, slots, acc0, checkpoint, unroll)
+        rhs_failed, save, save_state, update, solver.tableau, solver.interpolation_cls, t0, t1,
+        steps, y0_t, args_t, slots, acc0, checkpoint, unroll)
     if reduction is not None:
         saved = _to_leading(jax.vmap(reduction.finish, in_axes=-1, out_axes=-1)(saved))
     else:

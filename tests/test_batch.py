@@ -178,6 +178,23 @@ def test_simulate_batch_equals_vmap_of_simulate(both_paths):
                                atol=1e-12)
 
 
+def test_step_end_saves_of_a_solver_without_a_last_stage_at_the_step_end():
+    """Heun's last stage is not at the step end (not first-same-as-last): the saves at the
+    step ends take the state solved there by the extra evaluation, and equal vmap(simulate)."""
+    devices = _devices(jnp.array([1.0, 1.1, 0.9]))
+    states = _states(V0[jnp.array([0, 2, 3])])
+    solver = diffrax.Heun()
+    batch = simulate_batch(SYSTEM, states, devices, t1=1.0, ts=TS, steps=STEPS, solver=solver)
+    single = jax.jit(jax.vmap(lambda s, d: simulate(SYSTEM, s, d, t1=1.0, ts=TS, steps=STEPS,
+                                                    solver=solver)))(states, devices)
+    assert batch.status.tolist() == single.status.tolist() == [0, 0, 0]
+    for field in ("x", "v", "zeta"):
+        np.testing.assert_allclose(getattr(batch.state, field), getattr(single.state, field),
+                                   rtol=1e-12, atol=1e-15, err_msg=field)
+    np.testing.assert_allclose(batch.accelerations, single.accelerations, rtol=1e-11,
+                               atol=1e-12)
+
+
 def test_simulate_batch_failed_member_is_flagged_and_frozen(both_paths):
     batch, single = both_paths
     failed = 1
