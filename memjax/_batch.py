@@ -254,8 +254,8 @@ def _lockstep(rhs_failed, save, save_state, update, tableau, interpolation_cls, 
                 # The step end: the step's end state itself, which the dense output
                 # reproduces to rounding there, with the physical state that the last stage
                 # solved for (the mass matrix is not factored again there; on the shimmy
-                # pulse at batch 256, measured in one process: 569-592 against 553-536
-                # runs/s).
+                # pulse at batch 256, both builds in one process, alternating runs: 555
+                # against 547, and in a second comparison 569-592 against 536-553 runs/s).
                 return save_state(t_b, state_b, args)
             w = weights[theta]
             return save(t, (interpolation.evaluate(t) if w is None
