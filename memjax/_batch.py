@@ -54,7 +54,9 @@ from ._unrolled import Unrolled, rolled_stages, unrolled_stages
 
 
 def _member_functions(system, formulation, save_fn, with_accelerations):
-    """Per-member vector field, failure conditions and save function."""
+    """Per-member vector field (with its failure flag and the physical state it solved for),
+    failure conditions, save function of an ODE state (`save`) and of a physical state
+    (`save_state`, for a slot whose state a stage has already solved for), and conversion."""
 
     def from_ode(t, y, args):
         return system.from_ode(t, y, args, formulation)
@@ -210,7 +212,9 @@ def _lockstep(rhs_failed, save, save_state, update, tableau, interpolation_cls, 
               y0, args, slots, acc0, checkpoint, unroll):
     """The fixed-step loop of :func:`simulate_batch` (a ``lax.scan`` over the steps).
 
-    Returns the end state, ``t_stop`` per member (``inf`` while it runs), and either the save
+    `save(t, y, args)` takes an ODE state, `save_state(t, state, args)` the physical state that
+    `rhs_failed` returns with the vector field. Returns the end state, ``t_stop`` per member
+    (``inf`` while it runs), and either the save
     values at the slots of every step, leaves ``(steps, B, K, ...)`` (`update` None), or the
     accumulator `acc0` with the save values of the steps folded in by `update`.
     """
