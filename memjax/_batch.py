@@ -11,6 +11,9 @@ same steps anyway, so :func:`simulate_batch` runs one loop over the whole batch 
   vectors (see that module), still derived from the user's L̄ and nothing else;
 * diffrax's explicit Runge-Kutta tableau with its stages unrolled
   (:func:`memjax._unrolled.unrolled_stages`) and diffrax's dense output for the save times;
+  each stage input and each interpolated save state is computed once into memory, not
+  inside every fused kernel that reads it (:func:`memjax._unrolled._materialized`: on the
+  shimmy pulse 1.2-1.7x the runs per second, and 3.6 instead of 5.5 s to compile);
 * the loop itself a ``lax.scan`` over the steps, with the save times laid out on the steps
   before compiling (each step evaluates its save slots, at constant positions when the save
   grid is aligned with the step grid). On the shimmy model (256 members, 2 CPU devices, 5 s
@@ -34,6 +37,7 @@ affected: members never mix.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -50,7 +54,7 @@ from ._elementwise import elementwise_batch
 from ._reduction import AbstractReduction
 from ._simulate import Solution, _check_problem, _conditions, _failure_codes, _failures
 from ._system import AbstractLagrangianSystem, State
-from ._unrolled import Unrolled, rolled_stages, unrolled_stages
+from ._unrolled import Unrolled, _materialized, rolled_stages, unrolled_stages
 
 
 def _member_functions(system, formulation, save_fn, with_accelerations):
@@ -240,8 +244,12 @@ def _lockstep(rhs_failed, save, save_state, update, tableau, interpolation_cls, 
         t_b = jnp.where(i + 1 == steps, t1, t0 + (i + 1) * h)
         alive = ~failed_a
         t_stop = jnp.where(alive | (t_stop < jnp.inf), t_stop, t_a)
-        y_b, _, dense, (f_b, (failed_b, state_b)) = (
-            unrolled_stages if unroll else rolled_stages)(
+        # Unrolled, each stage input is computed once into memory (on a CPU) instead of inside
+        # every kernel of the vector field that reads it (see _unrolled._materialized); rolled,
+        # the stage loop's buffer does that already.
+        stages_fn = (functools.partial(unrolled_stages, materialize=True) if unroll
+                     else rolled_stages)
+        y_b, _, dense, (f_b, (failed_b, state_b)) = stages_fn(
             tableau, lambda t, y: rhs_failed(t, y, args), t_a, t_b, y_a, f_a,
             (failed_a, no_state))
         if not tableau.fsal:
@@ -262,8 +270,13 @@ def _lockstep(rhs_failed, save, save_state, update, tableau, interpolation_cls, 
                 # against 547, and in a second comparison 569-592 against 536-553 runs/s).
                 return save_state(t_b, state_b, args)
             w = weights[theta]
-            return save(t, (interpolation.evaluate(t) if w is None
-                            else _weighted(dense["y0"], dense["y1"], ks, w)), args)
+            if w is None:
+                return save(t, interpolation.evaluate(t), args)
+            # The interpolated state, computed once for the kernels of the save function (the
+            # predicate from the step's own times: XLA folds one made of constants, and the
+            # conditional with it).
+            y_theta = _materialized(_weighted(dense["y0"], dense["y1"], ks, w), t_b > t_a)
+            return save(t, y_theta, args)
 
         positions = thetas if table is None else [table[i, j] for j in range(k)]
         # A frozen member's dense output is left as it is: its save times after t_stop are
@@ -434,12 +447,14 @@ def simulate_batch(
       either way.
     - `unroll`: run the Runge-Kutta stages as straight-line code (``True``: the fastest forward
       run, and forward mode, ``jax.jvp``/``jax.jacfwd``) or as a loop over the stages
-      (``False``: one copy of the vector field's adjoint in the program, with which reverse
-      mode compiled about 2.8x and ran 1.6-1.8x faster on the shimmy pulse; see
-      :func:`memjax._unrolled.rolled_stages`). The default ``None`` unrolls except in reverse
-      mode (when `state0` or `args` hold the tracers of ``jax.grad``/``jax.vjp``); inside a
-      ``jax.jit`` that is differentiated from outside that cannot be seen, so pass
-      ``unroll=False`` there. The results are the same to rounding either way.
+      (``False``: one copy of the vector field's adjoint in the program, so reverse mode
+      compiles faster; see :func:`memjax._unrolled.rolled_stages`). The default ``None``
+      unrolls except in reverse mode (when `state0` or `args` hold the tracers of
+      ``jax.grad``/``jax.vjp``); inside a ``jax.jit`` that is differentiated from outside that
+      cannot be seen, so pass ``unroll=False`` there. On the shimmy pulse's gradient (64
+      members) unrolled stages compiled in 19.5 against 12.1 s and ran in 1.76 against
+      2.06 s (benchmark runs minutes apart): a compile time at the limit that the benchmark
+      sets (20 s) for 15 % less run time. The results are the same to rounding either way.
 
     **Returns:**
 

@@ -121,7 +121,8 @@ def structured_cholesky_solve(structure: MassStructure, mass, rhs, pivot_tol):
     """Solve ``M y = rhs`` by an unrolled Cholesky that skips structural zeros.
 
     **Returns:** ``(y, ok)``; ``ok`` is ``False`` if a pivot is not positive relative to
-    ``pivot_tol × max diag M`` (singular or indefinite ``M``), and then ``y = 0``.
+    ``pivot_tol × max diag M`` (singular or indefinite ``M``), and then ``y = 0`` (for a
+    finite ``M``: the right-hand side is zeroed and a failed pivot replaced by 1).
     """
     n = structure.n
     fill = structure.fill
@@ -139,6 +140,11 @@ def structured_cholesky_solve(structure: MassStructure, mass, rhs, pivot_tol):
                 off = mass[i, j] - sum((chol[i][k] * chol[j][k] for k in range(j)
                                         if fill[i][k] and fill[j][k]), 0.0)
                 chol[i][j] = off / d
+    # A failed factorisation gives y = 0: the right-hand side is zeroed, not y. A mask on y
+    # made every fused kernel that reads y recompute the pivot checks behind `ok` (XLA
+    # copies cheap producers into their readers); in the compiled shimmy loop that was 9,900
+    # of 38,300 element operations per member and step.
+    rhs = jnp.where(ok, rhs, 0.0)
     z = [None] * n
     for i in range(n):
         z[i] = (rhs[i] - sum((chol[i][k] * z[k] for k in range(i) if fill[i][k]), 0.0)) / chol[i][i]
@@ -147,4 +153,4 @@ def structured_cholesky_solve(structure: MassStructure, mass, rhs, pivot_tol):
         y[i] = (z[i] - sum((chol[k][i] * y[k] for k in range(i + 1, n) if fill[k][i]), 0.0)
                 ) / chol[i][i]
     y = jnp.stack(y)
-    return jnp.where(ok, y, 0.0), ok
+    return y, ok

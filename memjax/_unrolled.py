@@ -14,8 +14,9 @@ same method (same tableau, same dense output, first-same-as-last reuse), only co
 differently; it is a diffrax solver and goes through ``diffrax.diffeqsolve`` with its step
 size controllers, saving and adjoints.
 
-:func:`rolled_stages` is the other way round, for reverse mode: a loop over the stages with a
-plain buffer, whose program holds the vector field's adjoint once instead of once per stage.
+:func:`rolled_stages` is the other way round: a loop over the stages with a plain buffer, whose
+reverse-mode program holds the vector field's adjoint once instead of once per stage (it
+compiles faster and runs slower).
 """
 
 from __future__ import annotations
@@ -30,35 +31,73 @@ import numpy as np
 from jax import lax
 
 
-def _combine(y0, coeffs, ks):
-    """``y0 + Σ_j coeffs[j] ks[j]`` over PyTrees, skipping zero coefficients."""
+def _combine(y0, coeffs, ks, scale=None):
+    """``y0 + Σ_j (coeffs[j] scale) ks[j]`` over PyTrees (`scale` a scalar, default 1),
+    skipping zero coefficients."""
     terms = [(float(c), k) for c, k in zip(coeffs, ks) if float(c) != 0.0]
 
     def leaf(y, *kl):
         out = y
         for (c, _), k in zip(terms, kl):
-            out = out + c * k
+            out = out + (c if scale is None else c * scale) * k
         return out
 
     return jax.tree_util.tree_map(leaf, y0, *[k for _, k in terms])
 
 
-def unrolled_stages(tableau, fn, t0, t1, y0, f0, aux0=None):
+def _materialized(tree, pred):
+    """`tree` unchanged, computed once into memory before its readers run (on a CPU).
+
+    XLA's CPU fusion copies cheap element-wise producers into every fused kernel that reads
+    them, and ``lax.optimization_barrier`` is removed before fusion there. A Runge-Kutta
+    stage input (``y0 + h Σ a_j f_j``, a few multiply-adds per element) is read by tens of
+    kernels of a large vector field, each of which recomputed the whole combination: on the
+    shimmy pulse (128 members per core, the compiled loop counted) 19,600 of the 28,400
+    element operations per member and step were copies of the stage combinations and
+    1,500 of the dense output at the save slot; with both computed once, 8,300 remain. The
+    output of a conditional is a buffer, so XLA computes it once. `pred` is a traced scalar
+    that is always true (e.g. that the step end is after its start: one that XLA can fold
+    removes the conditional again), so the other branch never runs. On other platforms
+    `tree` is returned as it is (a conditional there may wait for its predicate on the host).
+
+    Measured in one process per batch size, both builds alternating (shimmy pulse, 2-core
+    CPU): 38 → 47 (1 member), 171 → 291 (16), 574 → 819 (256), 562 → 846 (1,024) runs/s;
+    with the saved history kept (256) 468 → 678; the compile time 5.5 → 3.6 s.
+    """
+
+    def cpu(tree):
+        return lax.cond(pred, lambda y: y,
+                        lambda y: jax.tree_util.tree_map(lambda a: jnp.full_like(a, jnp.nan), y),
+                        tree)
+
+    return lax.platform_dependent(tree, cpu=cpu, default=lambda y: y)
+
+
+def unrolled_stages(tableau, fn, t0, t1, y0, f0, aux0=None, materialize=False):
     """The stages of one explicit Runge-Kutta step as straight-line code.
 
     `fn(t, y) -> (ẏ, aux)` is evaluated at every stage after the first (whose value at `y0`
     is `f0`, `aux0`). Returns ``(y1, y_error, dense_info, (f, aux) of the last stage)``; with a
-    first-same-as-last tableau the last stage is at ``(t1, y1)``.
+    first-same-as-last tableau the last stage is at ``(t1, y1)``. `materialize`: compute each
+    stage input once before the vector field reads it (see :func:`_materialized`), for
+    traced step times that are the same for the whole batch, as in
+    :func:`memjax.simulate_batch` (batched step times would make the conditional a select of
+    both branches).
     """
     h = t1 - t0
-    ks = [jax.tree_util.tree_map(lambda f: f * h, f0)]
+    fs = [f0]
     y_stage, last = y0, (f0, aux0)
     for c, a in zip(tableau.c, tableau.a_lower):
-        y_stage = _combine(y0, a, ks)
+        # y0 + Σ (a_j h) f_j: the step length goes into the scalar coefficients, so that the
+        # increments k_j = h f_j are not formed (and copied into every reader) for this.
+        y_stage = _combine(y0, a, fs, h)
+        if materialize:
+            y_stage = _materialized(y_stage, h > 0)
         last = fn(t0 + float(c) * h, y_stage)
-        ks.append(jax.tree_util.tree_map(lambda f: f * h, last[0]))
-    y1 = y_stage if tableau.ssal else _combine(y0, tableau.b_sol, ks)
-    y_error = _combine(jax.tree_util.tree_map(jnp.zeros_like, y0), tableau.b_error, ks)
+        fs.append(last[0])
+    y1 = y_stage if tableau.ssal else _combine(y0, tableau.b_sol, fs, h)
+    y_error = _combine(jax.tree_util.tree_map(jnp.zeros_like, y0), tableau.b_error, fs, h)
+    ks = [jax.tree_util.tree_map(lambda f: f * h, f) for f in fs]
     dense_info = dict(y0=y0, y1=y1, k=jax.tree_util.tree_map(lambda *kl: jnp.stack(kl), *ks))
     return y1, y_error, dense_info, last
 
@@ -68,10 +107,11 @@ def rolled_stages(tableau, fn, t0, t1, y0, f0, aux0=None):
     arguments and results as :func:`unrolled_stages` (without the error estimate, ``None``).
 
     The stage increments go into a buffer ``(stages, ...)`` and each stage's input is the
-    tableau row times the buffer. Slower than straight-line code in a forward run, but a
-    reverse-mode program holds one copy of the vector field's adjoint instead of one per
-    stage: on the shimmy pulse (64 members, one CPU core) the gradient compiled in 10.6
-    against 29.2 s and ran in 2.1 against 3.8 s, the forward run 0.38 against 0.34 s.
+    tableau row times the buffer. Slower than straight-line code, but a reverse-mode program
+    holds one copy of the vector field's adjoint instead of one per stage, so it compiles
+    faster: on the shimmy pulse (64 members on one CPU device, one process) the gradient
+    compiled in 10.9 against 17.1 s and ran in 2.1-2.4 against 1.6-1.9 s with the stages
+    unrolled (and their inputs materialized, see :func:`unrolled_stages`).
     """
     h = t1 - t0
     stages = len(tableau.c) + 1

@@ -376,18 +376,22 @@ def test_simulate_batch_stage_loop_equals_straight_line_stages(both_paths):
 
 
 def test_simulate_batch_forward_mode_equals_reverse_mode():
-    """jax.jacfwd through the lockstep loop (no diffrax adjoint involved; the stages unrolled)
-    against jax.grad (the stages as a loop)."""
+    """jax.jacfwd through the lockstep loop (no diffrax adjoint involved; the stages unrolled,
+    their inputs materialized by a conditional) against jax.grad with the stages as a loop
+    (the default) and unrolled (the conditional transposed)."""
     states = _states(jnp.array([0.1, 0.12, 0.08]))
 
-    def rms_sum(log_scale):
+    def rms_sum(log_scale, unroll=None):
         d_scale = jnp.exp(log_scale) * jnp.array([1.0, 1.05, 0.95])
-        sol = simulate_batch(SYSTEM, states, _devices(d_scale), t1=1.0, ts=TS, steps=STEPS)
+        sol = simulate_batch(SYSTEM, states, _devices(d_scale), t1=1.0, ts=TS, steps=STEPS,
+                             unroll=unroll)
         return jnp.sum(jnp.sqrt(jnp.mean(sol.accelerations[:, :, 0] ** 2, axis=1)))
 
     forward = jax.jit(jax.jacfwd(rms_sum))(0.0)
     reverse = jax.jit(jax.grad(rms_sum))(0.0)
+    reverse_unrolled = jax.jit(jax.grad(lambda x: rms_sum(x, unroll=True)))(0.0)
     np.testing.assert_allclose(forward, reverse, rtol=1e-11)
+    np.testing.assert_allclose(reverse_unrolled, reverse, rtol=1e-11)
     assert abs(float(forward)) > 0
 
 
