@@ -375,6 +375,21 @@ def test_simulate_batch_stage_loop_equals_straight_line_stages(both_paths):
                                atol=1e-12)
 
 
+def test_stage_inputs_and_save_states_stay_materialized_in_the_compiled_loop():
+    """On a CPU each unrolled stage input and each interpolated save state goes through a
+    conditional (memjax._unrolled._materialized), so that XLA computes it once instead of
+    inside every fused kernel that reads it. A predicate that XLA can fold would remove the
+    conditional again (and with it the speed): the compiled loop must still hold one
+    conditional per stage input (Tsit5: 6) and one per save slot inside the step (1)."""
+    if jax.default_backend() != "cpu":
+        pytest.skip("the conditional is used on a CPU only")
+    states, devices = _states(V0), _devices(jnp.array([1.0, 1.0, 1.1, 0.9]))
+    ts = np.linspace(0.0, 1.0, 2 * 20 + 1)  # the step ends and the midpoints of 20 steps
+    text = jax.jit(lambda s, d: simulate_batch(SYSTEM, s, d, t1=1.0, ts=ts, steps=20)).lower(
+        states, devices).compile().as_text()
+    assert text.count(" conditional(") == 6 + 1
+
+
 def test_simulate_batch_forward_mode_equals_reverse_mode():
     """jax.jacfwd through the lockstep loop (no diffrax adjoint involved; the stages unrolled,
     their inputs materialized by a conditional) against jax.grad with the stages as a loop
