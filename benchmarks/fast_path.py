@@ -1,7 +1,7 @@
 """The fast path for batched shimmy pulse runs, and the reference it is checked against.
 
 Everything here calls :func:`memjax.simulate_batch` or :func:`memjax.simulate` on the model of
-:mod:`memjax.shimmy`, whose equations of motion memjax derives from the integrated Lagrangian
+:mod:`memjax.models.shimmy`, whose equations of motion memjax derives from the integrated Lagrangian
 L̄ by autodiff; nothing model-specific is written out. What makes it fast is only how the
 solve is set up:
 
@@ -27,10 +27,10 @@ solve is set up:
 - **Reduce inside the loop** (``reduction=memjax.Extrema()``): the running maximum and minimum
   of each signal over the save times, instead of the ``(B, 5001, 9)`` history that the PTP
   would be taken from afterwards (``kind="fast_history"`` keeps it, for comparison).
-- **The detected mass-matrix structure** of :func:`memjax.shimmy.integrated_system`.
+- **The detected mass-matrix structure** of :func:`memjax.models.shimmy.integrated_system`.
 
-The indicators are those of :mod:`memjax.shimmy._indicators` (PTP over the 1 ms save grid of
-:func:`memjax.shimmy.simulate_shimmy`): maximum minus minimum of the saved signals.
+The indicators are those of :mod:`memjax.models.shimmy._indicators` (PTP over the 1 ms save grid of
+:func:`memjax.models.shimmy.simulate_shimmy`): maximum minus minimum of the saved signals.
 """
 
 from __future__ import annotations
@@ -44,17 +44,14 @@ import jax.numpy as jnp
 import numpy as np
 
 import memjax
-from memjax.shimmy import (
+from memjax.models.shimmy import (
     INDICATORS,
     ShimmyParams,
+    indicator_signals,
     initial_state,
     integrated_system,
     pulse_road,
-    spring_deflections,
-    vertical_loads,
 )
-from memjax.shimmy._model import THR, ZB, ZW1, ZW2
-from memjax.shimmy._tire import static_front_load
 
 #: The pulse workload: 5 s (``ShimmyParams.pulse_duration``), indicators on a 1 ms grid.
 T1 = 5.0
@@ -72,28 +69,9 @@ def save_times(t1: float = T1) -> np.ndarray:
     return np.linspace(0.0, t1, int(round(t1 / SAVE_DT)) + 1)
 
 
-def indicator_signals(t, state, args):
-    """The nine indicator signals of ``memjax.shimmy.INDICATORS`` at one time, in that order
-    (the definitions of ``memjax.shimmy.time_series``): BA, SWS_L, SWS_R, DTL_L, DTL_R,
-    θ1, θ2, θ3, BRAA."""
-    params, road = args
-    acc = integrated_system().accelerations(t, state, args)
-    sws = spring_deflections(params, state.x)
-    dtl = (vertical_loads(params, state.x[jnp.array([ZW1, ZW2])], road.profile(t))
-           - static_front_load(params)) / 1000.0
-    return jnp.stack([acc[ZB], sws[0], sws[1], dtl[0], dtl[1], state.x[0], state.x[1],
-                      state.x[2], acc[THR]])
-
-
 def ptp(signals, valid):
-    """PTP of ``(T, 9)`` signals over the reached save times (NaN-free where `valid`)."""
-    mask = valid[:, None]
-    return (jnp.max(jnp.where(mask, signals, -jnp.inf), axis=0)
-            - jnp.min(jnp.where(mask, signals, jnp.inf), axis=0))
-
-
-def rms(signal, valid):
-    return jnp.sqrt(jnp.sum(jnp.where(valid, signal**2, 0.0)) / jnp.sum(valid))
+    """PTP of ``(T, 9)`` signals over the save times of the valid window."""
+    return memjax.masked_ptp(signals, valid[:, None], axis=0)
 
 
 def solve_options(kind: str, t1: float = T1) -> dict:

@@ -84,15 +84,18 @@ import shimmy_numpy as sn  # noqa: E402
 from jax.sharding import Mesh, NamedSharding, PartitionSpec  # noqa: E402
 
 import memjax  # noqa: E402
-from memjax.shimmy import (  # noqa: E402
+from memjax.models.shimmy import (  # noqa: E402
+    COORDINATES,
     INDICATORS,
     ShimmyParams,
+    indicator_signals,
     initial_state,
     integrated_system,
     pulse_road,
     random_road,
 )
-from memjax.shimmy._model import ZB  # noqa: E402
+
+ZB = COORDINATES.index("z_b")
 
 TARGETS = {"pulse_sims_per_s": (">=", 500.0), "speedup_vs_scipy": (">=", 150.0),
            "grad_over_forward": ("<=", 3.0), "compile_s_forward": ("<=", 10.0),
@@ -261,14 +264,12 @@ def random_throughput(size: int, repeats: int, duration: float = 10.0,
     steps = int(round(duration / 1e-3))
 
     def rms(sol):
-        valid = sol.valid[..., None]
-        return (jnp.sqrt(jnp.sum(jnp.where(valid, sol.saved**2, 0.0), axis=-2)
-                         / jnp.sum(valid, axis=-2)))
+        return memjax.masked_rms(sol.saved, sol.valid[..., None], axis=-2)
 
     def one(key, steps):
         road = random_road(key, "B", params=params, duration=duration)
         sol = memjax.simulate(integrated_system(), initial_state(params), (params, road),
-                              t1=duration, ts=ts, steps=steps, save_fn=fp.indicator_signals)
+                              t1=duration, ts=ts, steps=steps, save_fn=indicator_signals)
         return rms(sol), sol.status, sol.t_final
 
     def lockstep(keys):
@@ -278,7 +279,7 @@ def random_throughput(size: int, repeats: int, duration: float = 10.0,
                                        params)
         states = jax.vmap(initial_state)(batch)
         sol = memjax.simulate_batch(integrated_system(), states, (batch, roads), t1=duration,
-                                    ts=ts, steps=steps, save_fn=fp.indicator_signals)
+                                    ts=ts, steps=steps, save_fn=indicator_signals)
         return rms(sol), sol.status, sol.t_final
 
     run = jax.jit(lockstep)
@@ -357,7 +358,7 @@ def _rms_ba(geometry, m_b, theta0, adjoint=None):
     sol = memjax.simulate(integrated_system(), initial_state(p), (p, road), t1=fp.T1,
                           ts=fp.save_times(), save_fn=_ba_signal, adjoint=adjoint,
                           **fp.solve_options("fast"))
-    return fp.rms(sol.saved, sol.valid)
+    return memjax.masked_rms(sol.saved, sol.valid)
 
 
 def _ba_signal(t, state, args):
@@ -470,10 +471,8 @@ def vector_field_cost(size: int, evaluations: int = 2000, repeats: int = 5) -> d
     forward run (with every residual stored; once more the vector field with checkpointing),
     so ``vjp_over_eval`` is about the least ``grad_over_forward`` that any store-or-recompute
     scheme reaches through this vector field on this machine. Uses memjax's internal
-    element-wise batching (``memjax._elementwise``), the layout the lockstep loop uses.
+    element-wise batching (``memjax.elementwise_batch``), the layout the lockstep loop uses.
     """
-    from memjax._batch import _first_member, _member_functions, _to_trailing
-    from memjax._elementwise import elementwise_batch
 
     geometry, m_b, theta0 = _derivative_inputs(size)
     params = _batch_params_geometry(geometry, m_b, theta0)
@@ -482,10 +481,18 @@ def vector_field_cost(size: int, evaluations: int = 2000, repeats: int = 5) -> d
     t0 = jnp.asarray(0.0)
     y0 = jax.vmap(lambda s, a: system.to_ode(t0, s, a, "momentum"))(
         jax.vmap(initial_state)(params), args)
-    rhs_failed = _member_functions(system, "momentum", None, False)[0]
-    batched = elementwise_batch(rhs_failed, jax.ShapeDtypeStruct((), t0.dtype),
-                                _first_member(y0), _first_member(args))
-    y_t, args_t, g_t = _to_trailing(y0), _to_trailing(args), geometry.T
+    def rhs(t, y, a):
+        return system.rhs_and_state(t, y, a, "momentum")[:1]
+
+    def first_member(tree):
+        return jax.tree_util.tree_map(lambda a: jax.ShapeDtypeStruct(a.shape[1:], a.dtype), tree)
+
+    def to_trailing(tree):
+        return jax.tree_util.tree_map(lambda a: jnp.moveaxis(a, 0, -1), tree)
+
+    batched = memjax.elementwise_batch(rhs, jax.ShapeDtypeStruct((), t0.dtype),
+                                       first_member(y0), first_member(args))
+    y_t, args_t, g_t = to_trailing(y0), to_trailing(args), geometry.T
 
     def f(t, y, g, a):
         p, road = a
@@ -614,7 +621,7 @@ def main(argv=None) -> dict:
         "solver": "Tsit5", "step_s": 1.0 / fp.STEPS_PER_SECOND,
         "steps": int(round(fp.T1 * fp.STEPS_PER_SECOND)), "formulation": "momentum",
         "saved": "the 9 indicator signals at the 1 ms save times (save_fn)",
-        "mass_structure": "detected (memjax.shimmy.integrated_system)"}
+        "mass_structure": "detected (memjax.models.shimmy.integrated_system)"}
 
     results["numpy_equations_max_rel_diff"] = check_numpy_equations()
     log(f"hand-written NumPy accelerations vs memjax: max rel diff "

@@ -2,7 +2,7 @@
 
 Force-level equations (67)-(73) plus the two massless-node equations, by the integrated
 method (mem-inerter force ``B(x) ẍ + Ḃ(x) ẋ``, eq 24), with memjax's readings of the
-misprints (``memjax/shimmy/_params.py``): the caster signs of eq 66 (``caster_sign = +1``:
+misprints (``memjax/models/shimmy/_params.py``): the caster signs of eq 66 (``caster_sign = +1``:
 ``Q_zw1 = −k_t l_d γ θ1``, ``Q_zw2 = +k_t l_d γ θ2``), the gravity moment ``m_b g l_g θ_r`` in
 eq 73, the front load ``½ a/(a+b)(m_b + 4 m_w) g`` of eq 77 as printed, the Pacejka '89 peak
 ``D = p_D1 F_z² + p_D2 F_z`` with the lateral force opposing the slip and the smooth positive
@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-#: Scalar fields of ``memjax.shimmy.ShimmyParams`` (and of its mem-inerter and tire) used here.
+#: Scalar fields of ``memjax.models.shimmy.ShimmyParams`` (its mem-inerter, tire) used here.
 _FIELDS = ("J1", "J3", "m_w", "a", "b", "L_f", "k1", "k2", "k3", "k4", "k_t", "c1", "c2", "c3",
            "c4", "c_e", "gamma", "R", "l_a", "l_b", "l_c", "l_d", "l_e", "l_g", "e", "sigma",
            "a_m", "m_b", "v", "g", "J_br", "pulse_amplitude", "pulse_length", "caster_sign")
@@ -155,8 +155,8 @@ def initial_state(c_params) -> np.ndarray:
 
 
 def ptp_indicators(t, y, c: dict) -> dict:
-    """PTP of the indicators of ``memjax.shimmy.INDICATORS`` from a sampled solution
-    ``y`` of shape ``(20, T)`` at times ``t`` (the definitions of memjax.shimmy._indicators)."""
+    """PTP of the indicators of ``memjax.models.shimmy.INDICATORS`` from a sampled solution
+    ``y`` of shape ``(20, T)`` at times ``t`` (the definitions of its time_series)."""
     x, v, alpha = y[0:9], y[9:18], y[18:20]
     acc = np.array([rhs_parts(ti, x[:, k], v[:, k], alpha[:, k], c)[0]
                     for k, ti in enumerate(t)]).T

@@ -1,6 +1,6 @@
 """Peak resident memory of a sweep against its number of members.
 
-``memjax.sweep.run_sweep`` reduces every run on the fly and evaluates fixed-size chunks, so its
+``memjax.studies.run_sweep`` reduces every run on the fly and evaluates fixed-size chunks, so its
 memory should grow with ``chunk_size × horizon``, not with the number of members. This script
 runs the same model at several sweep sizes, each in a fresh Python process (so that the peaks
 do not mix), reads the peak resident set size (``resource.getrusage(RUSAGE_SELF).ru_maxrss``),
@@ -17,7 +17,7 @@ Models are pluggable: a model is a function ``build(n) -> (fn, spec)`` returning
 function for ``run_sweep`` and a sweep spec (``Grid``/``Cases``) of exactly ``n`` members,
 registered in :data:`MODELS` with ``@model("name")``; a builder may take a ``duration``
 keyword (``--duration``, the simulated time of every member). ``shimmy`` is the random-road
-shimmy model (``memjax.shimmy.shimmy_member``, 10 s by default).
+shimmy model (``memjax.models.shimmy.shimmy_member``, 10 s by default).
 
 The JSON file holds one entry per model (``{"fig4": {...}, "shimmy": {...}}``); a run replaces
 its own model's entry and keeps the others.
@@ -58,7 +58,8 @@ def fig4(n: int):
 
     import numpy as np
 
-    from memjax.sweep import Cases, figure4_member
+    from memjax.models.examples import figure4_member
+    from memjax.studies import Cases
 
     fn = functools.partial(figure4_member, t1=2.0, steps=400, n_save=201)
     frac = (np.arange(n) + 0.5) / n
@@ -70,15 +71,15 @@ def fig4(n: int):
 def shimmy(n: int, duration: float = 10.0):
     """The random-road shimmy model of paper Section 6.3 (integrated method, ``duration`` s of
     road per member, reduced on the fly to the RMS indicators of Table 5, peak stroke, lift-off
-    fractions and status by ``memjax.shimmy.shimmy_member``) over n operating points: the
+    fractions and status by ``memjax.models.shimmy.shimmy_member``) over n operating points: the
     3 loads × 3 speeds (10, 20, 30 m/s) × 2 road classes (A, B) of Table 5's kind, cycled, each
     on its own road (seed = member index). Some 30 m/s class B members stop on the mem-inerter
     stroke constraint (flagged, counted in ``n_failed``)."""
     import functools
     import itertools
 
-    from memjax.shimmy import shimmy_member
-    from memjax.sweep import Cases
+    from memjax.models.shimmy import shimmy_member
+    from memjax.studies import Cases
 
     fn = functools.partial(shimmy_member, duration=duration)
     points = itertools.cycle(itertools.product((0.0, 0.5, 1.0), (10.0, 20.0, 30.0), (0, 1)))
@@ -95,7 +96,7 @@ def _peak_rss_mib() -> float:
 
 def child(name: str, n: int, chunk_size: int, duration: float | None = None) -> dict:
     import memjax  # noqa: F401  (float64)
-    from memjax.sweep import run_sweep
+    from memjax.studies import run_sweep
 
     baseline = _peak_rss_mib()
     fn, spec = MODELS[name](n, **({} if duration is None else {"duration": duration}))

@@ -2,32 +2,61 @@
 
 The integrated Lagrangian method (Machines 2024, 12(3), 208): configuration variables are time
 integrals of the physical coordinates and the Lagrangian is built from memory state functions.
-Importing memjax enables float64 in JAX (``jax_enable_x64``): the method's accuracy claims are
-float64 claims.
+
+The layers, each using only the public names of those below it:
+
+- :mod:`memjax.engine` (re-exported here): systems, their equations of motion by autodiff,
+  :func:`simulate`, :func:`simulate_batch`, reductions, status codes;
+- :mod:`memjax.elements`: mem-inerters, mem-springs, mem-dampers (paper Section 2, 5.1);
+- :mod:`memjax.models`: the paper's Figure 4 system (:mod:`memjax.models.examples`) and the
+  9-DOF vehicle shimmy model of Section 6 (:mod:`memjax.models.shimmy`);
+- :mod:`memjax.studies`: sweeps, sensitivities, mem-inerter sizing, the reproduction;
+- :mod:`memjax.cli`: the ``memjax`` command.
+
+``import memjax`` loads the engine and the elements; ``memjax.models`` and ``memjax.studies``
+load on first use (the studies bring xarray, optax and tqdm).
+
+Importing memjax enables float64 in JAX (``jax_enable_x64``), loudly documented here because
+it is global: the method's accuracy claims are float64 claims.
 """
+
+import importlib as _importlib
 
 import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 
 from . import elements as elements  # noqa: E402
-from . import shimmy as shimmy  # noqa: E402
-from . import sweep as sweep  # noqa: E402
-from ._batch import simulate_batch as simulate_batch  # noqa: E402
-from ._elementwise import elementwise_batch as elementwise_batch  # noqa: E402
-from ._reduction import AbstractReduction as AbstractReduction  # noqa: E402
-from ._reduction import Extrema as Extrema  # noqa: E402
-from ._reduction import Mean as Mean  # noqa: E402
-from ._selfadjoint import SelfAdjointReport as SelfAdjointReport  # noqa: E402
-from ._selfadjoint import check_self_adjoint as check_self_adjoint  # noqa: E402
-from ._simulate import Solution as Solution  # noqa: E402
-from ._simulate import simulate as simulate  # noqa: E402
-from ._status import status_messages as status_messages  # noqa: E402
-from ._system import AbstractLagrangianSystem as AbstractLagrangianSystem  # noqa: E402
-from ._system import ClassicalLagrangian as ClassicalLagrangian  # noqa: E402
-from ._system import IntegratedLagrangian as IntegratedLagrangian  # noqa: E402
-from ._system import State as State  # noqa: E402
-from ._system import euler_lagrange_parts as euler_lagrange_parts  # noqa: E402
-from ._unrolled import Unrolled as Unrolled  # noqa: E402
+from .engine import AbstractLagrangianSystem as AbstractLagrangianSystem  # noqa: E402
+from .engine import AbstractReduction as AbstractReduction  # noqa: E402
+from .engine import ClassicalLagrangian as ClassicalLagrangian  # noqa: E402
+from .engine import Extrema as Extrema  # noqa: E402
+from .engine import IntegratedLagrangian as IntegratedLagrangian  # noqa: E402
+from .engine import Mean as Mean  # noqa: E402
+from .engine import SelfAdjointReport as SelfAdjointReport  # noqa: E402
+from .engine import Solution as Solution  # noqa: E402
+from .engine import State as State  # noqa: E402
+from .engine import Status as Status  # noqa: E402
+from .engine import Unrolled as Unrolled  # noqa: E402
+from .engine import check_self_adjoint as check_self_adjoint  # noqa: E402
+from .engine import elementwise_batch as elementwise_batch  # noqa: E402
+from .engine import euler_lagrange_parts as euler_lagrange_parts  # noqa: E402
+from .engine import masked_ptp as masked_ptp  # noqa: E402
+from .engine import masked_rms as masked_rms  # noqa: E402
+from .engine import simulate as simulate  # noqa: E402
+from .engine import simulate_batch as simulate_batch  # noqa: E402
+from .engine import status_messages as status_messages  # noqa: E402
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
+
+_LAZY = ("models", "studies", "cli")
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        return _importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(list(globals()) + list(_LAZY))

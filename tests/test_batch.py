@@ -13,6 +13,8 @@ import numpy as np
 import pytest
 
 import memjax
+import memjax.engine._batch
+import memjax.engine._slots
 from memjax import IntegratedLagrangian, elementwise_batch, simulate, simulate_batch
 from memjax.elements import FluidMemInerter
 
@@ -89,7 +91,7 @@ def test_unrolled_tsit5_equals_diffrax_tsit5():
 def test_rolled_stages_equal_unrolled_stages(solver):
     """The stage loop and the straight-line stages are the same step: end state, stage
     increments (the dense output) and the last stage's value."""
-    from memjax._unrolled import rolled_stages, unrolled_stages
+    from memjax.engine._unrolled import rolled_stages, unrolled_stages
 
     def fn(t, y):
         f = {"a": y["b"] * jnp.cos(t), "b": -jnp.sin(y["a"]) - 0.3 * y["b"]}
@@ -109,7 +111,7 @@ def test_reverse_mode_is_detected_from_the_inputs():
     seen = []
 
     def f(x):
-        seen.append(memjax._batch._in_reverse_mode(x))
+        seen.append(memjax.engine._batch._in_reverse_mode(x))
         return jnp.sum(x**2)
 
     x = jnp.ones(3)
@@ -167,7 +169,7 @@ def both_paths():
 def test_simulate_batch_equals_vmap_of_simulate(both_paths):
     batch, single = both_paths
     assert batch.status.tolist() == single.status.tolist()
-    assert batch.status.tolist() == [0, memjax._status.FIRST_CONSTRAINT, 0, 0]
+    assert batch.status.tolist() == [0, memjax.Status.FIRST_CONSTRAINT, 0, 0]
     np.testing.assert_array_equal(batch.t_final, single.t_final)
     np.testing.assert_array_equal(batch.valid, single.valid)
     for field in ("x", "v", "zeta"):
@@ -243,14 +245,14 @@ TS_IRREGULAR = np.sort(np.concatenate([
 
 
 def test_save_slots_layout():
-    slots = memjax._batch._save_slots(0.0, 1.0, np.asarray(TS_HALF), STEPS)
+    slots = memjax.engine._slots.save_slots(0.0, 1.0, np.asarray(TS_HALF), STEPS)
     assert slots.table is None and slots.k == 2 and slots.counts is None
     assert slots.initial == 1
     np.testing.assert_allclose(slots.thetas, [0.5, 1.0], rtol=0, atol=1e-12)
     # save j: 0 is the initial state, then step (j - 1) // 2, slot (j - 1) % 2: the order of
     # the loop, so no reordering (index None)
     assert slots.index is None
-    thetas, table, k, index, counts, initial = memjax._batch._save_slots(
+    thetas, table, k, index, counts, initial = memjax.engine._slots.save_slots(
         0.0, 1.0, TS_IRREGULAR, STEPS)
     assert thetas is None and k == 3 and table.shape == (STEPS, 3) and initial == 1
     grid = np.linspace(0.0, 1.0, STEPS + 1)
@@ -275,7 +277,8 @@ def test_dense_output_weights_reproduce_the_interpolation(solver):
     rng = np.random.default_rng(5)
     y0, y1, k = rng.normal(size=3), rng.normal(size=3), rng.normal(size=(stages, 3))
     for theta in (0.25, 0.5, 0.8):
-        w_y0, w_y1, w_k = memjax._batch._dense_weights(solver.interpolation_cls, stages, theta)
+        w_y0, w_y1, w_k = memjax.engine._slots.dense_weights(solver.interpolation_cls, stages,
+                                                             theta)
         interp = solver.interpolation_cls(t0=jnp.asarray(2.0), t1=jnp.asarray(2.5),
                                           y0=jnp.asarray(y0), y1=jnp.asarray(y1),
                                           k=jnp.asarray(k))
@@ -322,7 +325,7 @@ def test_reductions_equal_the_reduced_history(ts):
     single = jax.jit(jax.vmap(lambda s, d: simulate(SYSTEM, s, d, t1=1.0, ts=ts, steps=STEPS,
                                                     save_fn=_saved_signals)))(states, devices)
     assert extrema.status.tolist() == single.status.tolist()
-    assert extrema.status.tolist() == [0, memjax._status.FIRST_CONSTRAINT, 0, 0]
+    assert extrema.status.tolist() == [0, memjax.Status.FIRST_CONSTRAINT, 0, 0]
     assert extrema.state is None and extrema.accelerations is None
     valid = np.asarray(single.valid)
     assert not valid[1].all() and valid[0].all()
@@ -377,7 +380,7 @@ def test_simulate_batch_stage_loop_equals_straight_line_stages(both_paths):
 
 def test_stage_inputs_and_save_states_stay_materialized_in_the_compiled_loop():
     """On a CPU each unrolled stage input and each interpolated save state goes through a
-    conditional (memjax._unrolled._materialized), so that XLA computes it once instead of
+    conditional (memjax.engine._unrolled.materialized), so that XLA computes it once instead of
     inside every fused kernel that reads it. A predicate that XLA can fold would remove the
     conditional again (and with it the speed): the compiled loop must still hold one
     conditional per stage input (Tsit5: 6) and one per save slot inside the step (1)."""

@@ -260,7 +260,7 @@ def test_stroke_limit_gives_failed_status_not_nan():
     system = fluid_system()
     ts = jnp.linspace(0.0, 1.0, 101)
     sol = simulate(system, system.initial_state([0.0], [3.0]), FLUID, t1=1.0, ts=ts)
-    assert int(sol.status) == memjax._status.FIRST_CONSTRAINT
+    assert int(sol.status) == memjax.Status.FIRST_CONSTRAINT
     assert "stroke x < w/2" in sol.message()
     assert 0.0 < float(sol.t_final) < 1.0
     reached = np.asarray(sol.valid)
@@ -274,7 +274,7 @@ def test_singular_mass_matrix_is_reported():
     system = fig4_integrated(0.0)
     sol = simulate(system, system.initial_state([0.049], [2.0]), t1=1.0,
                    ts=jnp.linspace(0.0, 1.0, 11))
-    assert int(sol.status) == memjax._status.MASS_MATRIX
+    assert int(sol.status) == memjax.Status.MASS_MATRIX
     assert "mass matrix" in sol.message()
 
 
@@ -288,7 +288,7 @@ def test_vmap_flags_failing_member_and_keeps_others():
                         ts=ts)
 
     batch = jax.vmap(run)(v0s)
-    assert batch.status.tolist() == [0, memjax._status.FIRST_CONSTRAINT, 0]
+    assert batch.status.tolist() == [0, memjax.Status.FIRST_CONSTRAINT, 0]
     for i in (0, 2):
         single = run(v0s[i])
         np.testing.assert_allclose(batch.state.x[i], single.state.x, rtol=1e-12, atol=1e-15)
@@ -297,7 +297,7 @@ def test_vmap_flags_failing_member_and_keeps_others():
 def test_max_steps_is_a_status():
     system = fig4_integrated(C)
     sol = simulate(system, system.initial_state([0.01], [0.0]), t1=5.0, max_steps=5)
-    assert int(sol.status) == memjax._status.MAX_STEPS
+    assert int(sol.status) == memjax.Status.MAX_STEPS
 
 
 @pytest.mark.parametrize("bad, match", [

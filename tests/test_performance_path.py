@@ -21,7 +21,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import fast_path as fp  # noqa: E402
 
-from memjax.shimmy import INDICATORS  # noqa: E402
+from memjax.models.shimmy import INDICATORS  # noqa: E402
 
 T1 = 1.0
 
@@ -48,12 +48,12 @@ def test_fast_path_matches_reference(short_batch):
 
 
 def test_fast_path_equals_library_indicators(short_batch):
-    """The saved signals give the same PTP as ``memjax.shimmy.indicator_values`` of a full
+    """The saved signals give the same PTP as ``memjax.models.shimmy.indicator_values`` of a full
     solution on the same steps: the same solve, the signals only evaluated elsewhere, so they
     agree to rounding, amplified in the roll acceleration BRAA (~0.06 rad/s² from moments of
     ~100 N·m, observed 2e-12); 1e-10 leaves room for that, and is far below any step error."""
     import memjax
-    from memjax.shimmy import indicator_values, initial_state, integrated_system, pulse_road
+    from memjax.models.shimmy import indicator_values, initial_state, integrated_system, pulse_road
 
     p = jax.tree_util.tree_map(lambda a: a[0], short_batch)
     road = pulse_road(p)

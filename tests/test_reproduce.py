@@ -15,10 +15,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from memjax.shimmy import INDICATORS
-from memjax.shimmy._calibrate import to_physical, to_unconstrained
-from memjax.shimmy._paper import TABLE4
-from memjax.shimmy._reproduce import (
+from memjax.models.shimmy import INDICATORS, TABLE4
+from memjax.studies.reproduction._calibrate import to_physical, to_unconstrained
+from memjax.studies.reproduction._reproduce import (
     CaseResult,
     _csv,
     _load_label,
@@ -104,7 +103,7 @@ def test_calibration_parameterisation_bounds_and_inverse():
 @pytest.mark.slow
 def test_quick_reproduce_writes_everything(tmp_path):
     """``reproduce(quick=True)`` end to end (about 2 min: four programs to compile)."""
-    from memjax.shimmy._reproduce import reproduce
+    from memjax.studies.reproduction._reproduce import reproduce
 
     summary = reproduce(out=tmp_path, quick=True, progress=False)
     names = {"table4.csv", "table4.md", "table5.csv", "table5.md", "summary.json",
@@ -129,7 +128,7 @@ def test_calibration_gradient_matches_finite_difference():
     1e-5 asserted."""
     import jax
 
-    from memjax.shimmy._calibrate import make_loss
+    from memjax.studies.reproduction._calibrate import make_loss
 
     loss = make_loss(("none",))
     value_and_grad = jax.jit(jax.value_and_grad(loss, has_aux=True))

@@ -11,7 +11,7 @@ import pytest
 from scipy import integrate, signal
 
 import memjax  # noqa: F401  (enables float64)
-from memjax.shimmy import (
+from memjax.models.shimmy import (
     ISO8608_GQ,
     PulseRoad,
     ShimmyParams,

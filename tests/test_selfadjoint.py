@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from memjax._selfadjoint import SelfAdjointReport, check_self_adjoint
+from memjax import SelfAdjointReport, check_self_adjoint
 from memjax.elements import FluidMemInerter
 
 

@@ -1,4 +1,4 @@
-"""Derivatives through the simulation (memjax.sweep.gradient and friends): reverse mode against
+"""Derivatives through the simulation (memjax.studies.gradient and friends): reverse mode against
 forward mode against central finite differences, batched against unbatched, and the normalised
 sensitivities against a scaling law of the Figure 4 equation of motion.
 
@@ -11,13 +11,8 @@ import jax
 import numpy as np
 import pytest
 
-from memjax.sweep import (
-    Cases,
-    figure4_member,
-    gradient,
-    normalized_sensitivities,
-    value_and_gradient,
-)
+from memjax.models.examples import figure4_member
+from memjax.studies import Cases, gradient, normalized_sensitivities, value_and_gradient
 
 KWARGS = dict(t1=1.0, steps=100, n_save=51)
 # Table 1 geometry, the Figure 4 demo's mass, spring, damper, and a start inside the stroke.

@@ -21,11 +21,14 @@ import numpy as np
 import pytest
 
 import memjax
-from memjax import _status
+from memjax import Status
 from memjax.elements import FluidMemInerter
-from memjax.shimmy import (
+from memjax.models.shimmy import (
     INDICATORS,
     STROKE_CONSTRAINTS,
+    TABLE4,
+    TABLE5,
+    TABLE5_CASES,
     ShimmyParams,
     classical_system,
     compare,
@@ -40,7 +43,6 @@ from memjax.shimmy import (
     strokes,
     time_series,
 )
-from memjax.shimmy._paper import TABLE4, TABLE5, TABLE5_CASES
 
 # Table 3 and the text of Section 6, written out again (SI units).
 J1, J3, MW, A, B = 8.0, 3.0, 45.0, 1.22, 1.473
@@ -281,8 +283,8 @@ def test_stroke_limit_and_per_member_status():
 
     sols = jax.vmap(run)(batch)
     status = np.asarray(sols.status)
-    assert status[0] == _status.SUCCESS
-    assert status[1] in (_status.FIRST_CONSTRAINT, _status.FIRST_CONSTRAINT + 1)
+    assert status[0] == Status.SUCCESS
+    assert status[1] in (Status.FIRST_CONSTRAINT, Status.FIRST_CONSTRAINT + 1)
     message = sols.message()[1]
     assert message.startswith("constraint violated: meminerter stroke")
     assert message.split(": ", 1)[1] in STROKE_CONSTRAINTS
@@ -361,7 +363,7 @@ def test_relative_error_and_paper_tables():
                 bound = 5e-5 * (1 + vc / vi) / vi + 5e-5  # + the rounding of the printed error
                 assert abs(float(relative_error(vc, vi)) - err) <= bound
     assert float(relative_error(11.7546, 9.4783)) == pytest.approx(0.2401, abs=1e-4)
-    assert memjax.shimmy.SPRUNG_MASS == {"none": 600.0, "half": 780.0, "full": 960.0}
+    assert memjax.models.shimmy.SPRUNG_MASS == {"none": 600.0, "half": 780.0, "full": 960.0}
 
 
 def test_input_checks():

@@ -19,8 +19,8 @@ import optax
 import pytest
 
 from memjax.elements import FluidMemInerter
-from memjax.shimmy import shimmy_member
-from memjax.sweep import grid_search, size_meminerter
+from memjax.models.shimmy import shimmy_member
+from memjax.studies import grid_search, size_meminerter
 
 SPEEDS = jnp.array([10.0, 20.0, 10.0, 20.0])
 CLASSES = jnp.array([0, 0, 1, 1])  # ISO 8608 A, A, B, B
@@ -43,10 +43,11 @@ def objective(device):
     def one(speed, road_class, seed):
         out = shimmy_member({"load": 0.5, "speed": speed, "road_class": road_class,
                              "seed": seed, **geometry}, duration=2.0)
-        return out["BA"], out["peak_stroke"]
+        return out["BA"], out["peak_stroke"], out["status"]
 
-    ba, peak = jax.vmap(one)(SPEEDS, CLASSES, SEEDS)
-    return jnp.sum(WEIGHTS * ba), jnp.max(peak)
+    ba, peak, status = jax.vmap(one)(SPEEDS, CLASSES, SEEDS)
+    # A design whose run stopped (status != 0) is infeasible (its valid window ends early).
+    return jnp.where(jnp.all(status == 0), jnp.sum(WEIGHTS * ba), jnp.inf), jnp.max(peak)
 
 
 @pytest.mark.slow

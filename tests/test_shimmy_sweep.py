@@ -1,5 +1,5 @@
-"""Random-road sweeps of the shimmy model (memjax.shimmy.shimmy_member with
-memjax.sweep.run_sweep): the on-the-fly reduction against one full simulate_shimmy run, a
+"""Random-road sweeps of the shimmy model (memjax.models.shimmy.shimmy_member with
+memjax.studies.run_sweep): the on-the-fly reduction against one full simulate_shimmy run, a
 load × speed × road class × seed sweep against a Python loop of single unbatched runs, resume
 after a SIGKILL, and derivatives of the RMS body acceleration with respect to the mem-inerter
 geometry (reverse against forward mode against central finite differences, batched against
@@ -22,8 +22,8 @@ import jax
 import numpy as np
 import pytest
 
-from memjax import _status
-from memjax.shimmy import (
+from memjax import Status
+from memjax.models.shimmy import (
     INDICATORS,
     SWEEP_STROKE_LIMIT,
     ShimmyParams,
@@ -31,14 +31,14 @@ from memjax.shimmy import (
     liftoff_fraction,
     peak_stroke,
     random_road,
+    road_class_gq,
     shimmy_member,
     simulate_shimmy,
 )
-from memjax.shimmy._sweep import road_class_gq
-from memjax.sweep import Cases, Grid, normalized_sensitivities, run_sweep, value_and_gradient
+from memjax.studies import Cases, Grid, normalized_sensitivities, run_sweep, value_and_gradient
 
 OUTPUTS = INDICATORS + ("peak_stroke", "liftoff_L", "liftoff_R", "t_final", "status")
-STROKE_CODES = (_status.FIRST_CONSTRAINT, _status.FIRST_CONSTRAINT + 1)  # left, right
+STROKE_CODES = (Status.FIRST_CONSTRAINT, Status.FIRST_CONSTRAINT + 1)  # left, right
 
 # Module-level function objects: run_sweep hashes fn by identity, so every sweep of SHORT with
 # the same parameter names, dtypes and chunk size shares one compiled program, and SINGLE is
@@ -63,7 +63,7 @@ def _compare_with_loop(ds, spec, single):
     float operations differently, and fixed steps leave no adaptive amplification of that
     rounding; runs stop at 0.9·w/2 (``SWEEP_STROKE_LIMIT``), before the last per cent of the
     stroke where the explicit step no longer resolves the node and would amplify it (see
-    :func:`memjax.shimmy.shimmy_member`).
+    :func:`memjax.models.shimmy.shimmy_member`).
     Returns, per kind (ran to the end / stopped on the stroke), the number of members, the
     largest relative deviation of a value and the largest difference of the end times [s].
     """
@@ -147,7 +147,7 @@ def test_short_sweep_equals_loop_of_single_runs(short_sweep):
 RESUME_SCRIPT = textwrap.dedent("""
     import os, signal, sys
     import memjax
-    from memjax.sweep import run_sweep
+    from memjax.studies import run_sweep
     import test_shimmy_sweep as t
 
     fn, grid, chunk = {"short": (t.SHORT, t.GRID, t.CHUNK),

@@ -1,4 +1,4 @@
-"""Mem-inerter sizing (memjax.sweep.size_meminerter) against the 10×10×10 grid search over the
+"""Mem-inerter sizing (memjax.studies.size_meminerter) against the 10×10×10 grid search over the
 same bounds, on the Figure 4 system.
 
 Objective: the mean RMS mass acceleration of the free response from two initial velocities
@@ -16,8 +16,9 @@ import optax
 import pytest
 
 from memjax.elements import FluidMemInerter
-from memjax.sweep import constraint_slacks, figure4_response, grid_search, size_meminerter
-from memjax.sweep._sizing import _Geometry
+from memjax.models.examples import figure4_response
+from memjax.studies import constraint_slacks, grid_search, size_meminerter
+from memjax.studies._sizing import _Geometry
 
 V0 = jnp.array([0.15, 0.2])
 WEIGHTS = jnp.array([0.5, 0.5])
@@ -31,7 +32,10 @@ def objective(device):
     TRACES["objective"] += 1
     out = jax.vmap(lambda v0: figure4_response(device, 10.0, 1000.0, 5.0, v0, t1=1.5,
                                                steps=150, n_save=76))(V0)
-    return jnp.sum(WEIGHTS * out["rms_acc"]), jnp.max(out["peak_stroke"])
+    # A design whose run stopped (status != 0) is infeasible: its valid window ends before the
+    # stop, so its peak stroke alone does not show that it reached the limit.
+    j = jnp.where(jnp.all(out["status"] == 0), jnp.sum(WEIGHTS * out["rms_acc"]), jnp.inf)
+    return j, jnp.max(out["peak_stroke"])
 
 
 CASES = {

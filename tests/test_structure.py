@@ -1,11 +1,11 @@
-"""Mass-matrix structure: detection, colouring, unrolled sparse Cholesky (memjax._structure)."""
+"""Mass-matrix structure: detection, colouring, unrolled sparse Cholesky (engine._structure)."""
 
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from memjax import IntegratedLagrangian
-from memjax._structure import MassStructure, structured_cholesky_solve
+from memjax.engine._structure import MassStructure, structured_cholesky_solve
 
 
 def chain_lagrangian(t, zeta, zeta_dot, args):

@@ -1,4 +1,4 @@
-"""Sweeps (memjax.sweep.run_sweep) against a Python loop of single unbatched runs, resumed after
+"""Sweeps (memjax.studies.run_sweep) against a Python loop of single unbatched runs, resumed after
 a SIGKILL, without recompilation, and sharded over 4 forced host devices.
 
 The member function is the Figure 4 system (mem-inerter + mass + spring + damper) over a short
@@ -18,7 +18,8 @@ import pytest
 import xarray as xr
 
 import memjax
-from memjax.sweep import Cases, Grid, figure4_member, run_sweep
+from memjax.models.examples import figure4_member
+from memjax.studies import Cases, Grid, run_sweep
 
 # One module-level function object: run_sweep hashes fn by identity, so every sweep below with
 # the same parameter names and chunk size shares one compiled program.
@@ -39,7 +40,7 @@ CHUNK = 3
 GRID = Grid(D=[0.045, 0.055], P_h=[0.014], r_h=[0.006], mass=[8.0, 12.0], k=[800.0, 1200.0],
             c=[5.0], v0=[0.05, 0.2])
 OUTPUTS = ("ptp_x", "rms_acc", "peak_stroke", "t_final", "status")
-STROKE = memjax._status.FIRST_CONSTRAINT
+STROKE = memjax.Status.FIRST_CONSTRAINT
 
 
 def _member(ds, **sel):
@@ -144,7 +145,8 @@ def test_cases_dimension_and_netcdf_roundtrip(tmp_path):
 RESUME_SCRIPT = textwrap.dedent("""
     import functools, os, signal, sys
     import memjax
-    from memjax.sweep import Cases, figure4_member, run_sweep
+    from memjax.studies import Cases, run_sweep
+    from memjax.models.examples import figure4_member
     from test_sweep import RESUME_CASES, CHUNK, fig4
 
     def die(i, outputs):
@@ -216,8 +218,8 @@ def test_invalid_specs():
 SHARD_SCRIPT = textwrap.dedent("""
     import jax, numpy as np, xarray as xr
     import memjax
-    from memjax.sweep import Grid, run_sweep
-    from memjax.sweep._sweep import _run_chunk, _place
+    from memjax.studies import Grid, run_sweep
+    from memjax.studies._sweep import _run_chunk, _place
     from jax.sharding import Mesh, NamedSharding, PartitionSpec
     from test_sweep import GRID, fig4
 

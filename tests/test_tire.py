@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import memjax  # noqa: F401  (enables float64)
-from memjax.shimmy import (
+from memjax.models.shimmy import (
     MagicFormula,
     ShimmyParams,
     smooth_positive_part,

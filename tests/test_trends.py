@@ -17,9 +17,8 @@ import math
 import numpy as np
 import pytest
 
-from memjax.shimmy import INDICATORS
-from memjax.shimmy._paper import TABLE5
-from memjax.shimmy._reproduce import pulse_cases, random_cases
+from memjax.models.shimmy import INDICATORS, TABLE5
+from memjax.studies.reproduction._reproduce import pulse_cases, random_cases
 
 pytestmark = pytest.mark.slow
 

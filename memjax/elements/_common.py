@@ -1,6 +1,5 @@
-"""Numerics shared by the memory elements: field conversion, construction-time validation,
-the quadrature behind the default memory state functions and the Newton inverse behind the
-default complementary functions."""
+"""Numerics shared by the memory elements: the quadrature behind the default memory state
+functions and the Newton inverse behind the default complementary functions."""
 # jaxtyping shape strings ("*shape", "n n") are not Python expressions, which pyflakes
 # (F722) misreads as broken forward references; diffrax ignores F722 project-wide.
 # ruff: noqa: F722
@@ -11,6 +10,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
+
+from ..engine import as_float_array
 
 # Order of the Gauss-Legendre rule that evaluates a memory state function ∫_0^x f (paper eqs
 # 35, 38, 41) when a concrete element gives no closed form. 16 nodes integrate polynomials of
@@ -32,67 +33,6 @@ _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(QUADRATURE_ORDER)
 # Mapped from [-1, 1] to [0, 1].
 _NODES01 = 0.5 * (_GL_NODES + 1.0)
 _WEIGHTS01 = 0.5 * _GL_WEIGHTS
-
-
-def as_float_array(value: ArrayLike) -> Array:
-    """Field converter: a JAX array of inexact dtype.
-
-    Integers are promoted to the default float dtype, so that every parameter is a
-    differentiable leaf (`jax.grad`, `eqx.filter_grad`) and not a Python scalar.
-    """
-    value = jnp.asarray(value)
-    if not jnp.issubdtype(value.dtype, jnp.inexact):
-        value = value.astype(jnp.result_type(float))
-    return value
-
-
-def as_float_arrays(*values: ArrayLike) -> list[Array]:
-    """Several arguments as float arrays of one common dtype and one broadcast shape."""
-    arrays = [as_float_array(v) for v in values]
-    dtype = jnp.result_type(*arrays)
-    return jnp.broadcast_arrays(*[a.astype(dtype) for a in arrays])
-
-
-def is_concrete(*values: object) -> bool:
-    """Whether none of `values` is a JAX tracer.
-
-    Construction-time validation only runs on concrete values: under `jax.grad`, `jax.vmap`
-    or `jax.jit` the fields are tracers whose values cannot be inspected, and an element
-    rebuilt from tracers was already validated when it was first built from concrete values.
-    """
-    return not any(isinstance(v, jax.core.Tracer) for v in values)
-
-
-def _format(value: np.ndarray) -> str:
-    return repr(float(value)) if value.ndim == 0 else np.array2string(value)
-
-
-def check_finite(owner: str, name: str, value: ArrayLike) -> None:
-    """Raise `ValueError` unless every entry of the concrete `value` is finite."""
-    if not is_concrete(value):
-        return
-    array = np.asarray(value)
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{owner}: {name} must be finite (got {name}={_format(array)})")
-
-
-def check_positive(owner: str, name: str, value: ArrayLike) -> None:
-    """Raise `ValueError` unless every entry of the concrete `value` is finite and > 0."""
-    if not is_concrete(value):
-        return
-    array = np.asarray(value)
-    # Written so that NaN fails too.
-    if not np.all(np.isfinite(array) & (array > 0)):
-        raise ValueError(f"{owner}: {name} must be finite and > 0 (got {name}={_format(array)})")
-
-
-def check_nonnegative(owner: str, name: str, value: ArrayLike) -> None:
-    """Raise `ValueError` unless every entry of the concrete `value` is finite and >= 0."""
-    if not is_concrete(value):
-        return
-    array = np.asarray(value)
-    if not np.all(np.isfinite(array) & (array >= 0)):
-        raise ValueError(f"{owner}: {name} must be finite and >= 0 (got {name}={_format(array)})")
 
 
 def integrate_from_zero(

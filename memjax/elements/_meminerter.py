@@ -4,6 +4,7 @@
 # ruff: noqa: F722
 
 import abc
+from typing import ClassVar
 
 import equinox as eqx
 import jax
@@ -11,15 +12,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ._common import (
-    as_float_array,
-    as_float_arrays,
-    check_finite,
-    check_positive,
-    integrate_from_zero,
-    is_concrete,
-    newton_inverse,
-)
+from ..engine import as_float_array, as_float_arrays, check_finite, check_positive, is_concrete
+from ._common import integrate_from_zero, newton_inverse
 
 
 class AbstractMemInerter(eqx.Module):
@@ -268,6 +262,9 @@ class FluidMemInerter(AbstractMemInerter):
     - `w`: piston width [m], > 0. Default 0.1.
     - `rho`: fluid density [kg/m³], > 0. Default 760.
     """
+
+    #: The names of the geometry fields, in order (what a sweep or a sizing varies).
+    GEOMETRY: ClassVar[tuple[str, ...]] = ("D", "d", "r_h", "P_h", "w", "rho")
 
     D: Float[Array, "*batch"] = eqx.field(converter=as_float_array, default=0.05)
     d: Float[Array, "*batch"] = eqx.field(converter=as_float_array, default=0.02)

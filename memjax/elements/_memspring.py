@@ -10,14 +10,8 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from ._common import (
-    as_float_array,
-    as_float_arrays,
-    check_nonnegative,
-    check_positive,
-    integrate_from_zero,
-    newton_inverse,
-)
+from ..engine import as_float_array, as_float_arrays, check_nonnegative, check_positive
+from ._common import integrate_from_zero, newton_inverse
 
 
 class AbstractMemSpring(eqx.Module):

@@ -1,0 +1,47 @@
+"""The subcommands: each runs a study through its public API and prints a short closing
+summary (where the files went, the headline result)."""
+
+from __future__ import annotations
+
+
+def _files(out, names) -> str:
+    return "\n".join(f"  {out / name}" for name in names)
+
+
+def reproduce(args) -> int:
+    from ..studies.reproduction import reproduce as run
+
+    summary = run(out=args.out, quick=args.quick, progress=not args.no_progress)
+    lo4, hi4 = summary["table4_error_range"]
+    lo5, hi5 = summary["table5_error_range"]
+    p4, p5 = summary["paper_table4_error_range"], summary["paper_table5_error_range"]
+    print(f"memjax reproduce: done in {summary['elapsed_s']['total']:.0f} s; files in "
+          f"{args.out}:\n{_files(args.out, summary['files'] + ['summary.json'])}")
+    print(f"classical vs integrated, relative error range: Table 4 (pulse, PTP) "
+          f"{lo4:.2%}-{hi4:.2%} (paper {p4[0]:.2%}-{p4[1]:.2%}); Table 5 (random, RMS) "
+          f"{lo5:.2%}-{hi5:.2%} (paper {p5[0]:.2%}-{p5[1]:.2%})")
+    return 0
+
+
+def calibrate(args) -> int:
+    from ..studies.reproduction import calibrate as run
+
+    result = run(out=args.out, steps=args.steps, progress=not args.no_progress)
+    print(f"memjax calibrate: done; files in {args.out}:\n"
+          f"{_files(args.out, ['calibration.json', 'calibration.md'])}")
+    if "result" in result:
+        fit = result["result"]
+        print("fitted: " + ", ".join(f"{k} = {v:.4g}" for k, v in fit.items()
+                                     if k not in ("best_step",)))
+        return 0
+    print(f"memjax calibrate: {result.get('failed', 'no result')}")
+    return 1
+
+
+def demo(args) -> int:
+    from ..models.examples import figure4_demo
+
+    figure4_demo(out=None if args.out is None else str(args.out))
+    if args.out is not None:
+        print(f"memjax demo: figure in {args.out / 'figure4_demo.png'}")
+    return 0

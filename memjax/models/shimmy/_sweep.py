@@ -1,0 +1,245 @@
+"""The shimmy model as a sweep member: operating point in, Table 5 indicators out.
+
+:func:`shimmy_member` runs one random-road case of paper Section 6.3 (load, speed, road class,
+road realisation and, optionally, the mem-inerter geometry of Section 6.1) with the integrated
+method and returns the RMS indicators of Table 5, the peak mem-inerter stroke, the lift-off
+fractions and the run's status. It is a plain JAX function of a dict of scalars, so it serves
+:func:`memjax.studies.run_sweep` (vmapped over chunks of members),
+:func:`memjax.studies.value_and_gradient` (with its `adjoint` argument) and the objectives of
+:func:`memjax.studies.size_meminerter`.
+
+**Memory.** The run is reduced on the fly, segment by segment: the horizon is cut into equal
+segments (`segment`, default 1 s) and a ``jax.lax.scan`` integrates one segment at a time with
+:func:`memjax.simulate` from the final state of the previous one, saves that segment on the
+fine save grid (`save_dt`, default 1 ms, the grid :func:`~memjax.models.shimmy.indicator_values` uses),
+and keeps only running sums: the sums of squares of the nine indicators, the largest stroke,
+the lift-off counts and the number of samples. What a member holds at once is one segment's
+saves, ``O(segment / save_dt)``, plus the road itself (four arrays of ``duration / road_dt``
+samples: 320 kB for 10 s at 1 ms), never a full-horizon solution; a sweep's memory is then
+``chunk_size × (segment saves + road)``, independent of the number of members. This keeps the
+RMS and peak values of the fine grid (a coarse save grid would change them: a 10 ms grid
+under-samples the ~10 Hz wheel-hop content of DTL and misses stroke peaks), and it needs
+nothing but the public ``simulate`` (``diffrax.SaveAt(fn=...)`` is not reachable through it).
+
+A restart re-forms the momentum ``Π = M v + h`` of the momentum formulation from the state;
+that is the same ``Π`` up to rounding (about 1e-13 relative), and the steps of every segment lie
+on the same equal-step grid as a single run's, so the segmented run equals one
+:func:`~memjax.models.shimmy.simulate_shimmy` call over the whole horizon to rounding
+(``tests/test_shimmy_sweep.py`` checks 1e-9 relative).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ...elements import FluidMemInerter
+from ...engine import simulate
+from ._indicators import INDICATORS, time_series
+from ._model import ROAD_SUBSTEPS, ZW1, ZW2, integrated_system, strokes
+from ._params import SPRUNG_MASS, ShimmyParams
+from ._road import ISO8608_GQ, random_road
+from ._tire import vertical_loads
+
+#: The member parameters :func:`shimmy_member` understands (one of each pair at most), with
+#: the geometry fields of the fluid mem-inerter (Table 1 by default).
+PARAMETERS = ("load", "m_b", "speed", "road_class", "gq", "seed") + FluidMemInerter.GEOMETRY
+#: Outputs of :func:`shimmy_member`, besides the RMS of every indicator of :data:`INDICATORS`.
+EXTRA_OUTPUTS = ("peak_stroke", "liftoff_L", "liftoff_R", "t_final", "status")
+
+
+def road_class_gq(road_class):
+    """``G_q(n0) = 16e-6 · 4^k`` [m³] of ISO 8608 class index ``k`` (0 = A, 1 = B, ... 7 = H),
+    a numeric (traceable, vmappable) form of :data:`~memjax.models.shimmy.ISO8608_GQ`."""
+    k = jnp.asarray(road_class, dtype=float)
+    return ISO8608_GQ["A"] * 4.0**k
+
+
+def _one_of(member, a, b, default):
+    if a in member and b in member:
+        raise ValueError(f"give {a!r} or {b!r}, not both")
+    if a in member:
+        return a, member[a]
+    if b in member:
+        return b, member[b]
+    return None, default
+
+
+def _params(member: Mapping, base: ShimmyParams) -> tuple[ShimmyParams, jax.Array]:
+    unknown = sorted(set(member) - set(PARAMETERS))
+    if unknown:
+        raise ValueError(f"unknown member parameters {unknown}; shimmy_member understands "
+                         f"{list(PARAMETERS)}")
+    which, value = _one_of(member, "load", "m_b", base.m_b)
+    mass = jnp.asarray(value, float)
+    if which == "load":  # the abscissa of Fig 13: 0 none, 0.5 half, 1 full load
+        mass = SPRUNG_MASS["none"] + (SPRUNG_MASS["full"] - SPRUNG_MASS["none"]) * mass
+    speed = jnp.asarray(member.get("speed", base.v), float)
+    which, value = _one_of(member, "road_class", "gq", 1.0)  # default class B
+    gq = road_class_gq(value) if which != "gq" else jnp.asarray(value, float)
+    device = base.meminerter
+    geometry = {name: jnp.asarray(member.get(name, getattr(device, name)), float)
+                for name in FluidMemInerter.GEOMETRY}
+    params = eqx.tree_at(lambda p: (p.m_b, p.v, p.meminerter), base,
+                         (mass, speed, FluidMemInerter(**geometry)))
+    return params, gq
+
+
+def _key(seed):
+    seed = jnp.asarray(seed)
+    if not jnp.issubdtype(seed.dtype, jnp.integer):
+        seed = seed.astype(jnp.int64 if jax.config.jax_enable_x64 else jnp.int32)
+    return jax.random.key(seed)
+
+
+#: Fraction of the usable stroke w/2 at which a sweep run stops (see :func:`shimmy_member`).
+SWEEP_STROKE_LIMIT = 0.9
+
+
+def _intervals(name: str, total: float, unit: float) -> int:
+    n = total / unit
+    if not (abs(n - round(n)) <= 1e-9 * max(n, 1.0) and round(n) >= 1):
+        raise ValueError(f"{name} ({total}) must be a positive multiple of {unit}")
+    return int(round(n))
+
+
+def shimmy_member(
+    member: Mapping,
+    adjoint: diffrax.AbstractAdjoint | None = None,
+    *,
+    duration: float | None = None,
+    segment: float = 1.0,
+    road_dt: float = 1e-3,
+    save_dt: float = 1e-3,
+    substeps: int = ROAD_SUBSTEPS,
+    base: ShimmyParams | None = None,
+    stroke_limit: float | None = None,
+) -> dict:
+    """One random-road run of the shimmy model (integrated method), reduced to scalars.
+
+    The road of eq 80 is built inside the function (:func:`~memjax.models.shimmy.random_road` from
+    ``jax.random.key(seed)``, with the member's speed and ``G_q``), so every parameter,
+    the seed included, may be a traced (vmapped) value. The run takes equal Tsit5 steps of
+    ``road_dt / substeps`` (as :func:`~memjax.models.shimmy.simulate_shimmy` does on a random road),
+    which also makes it differentiable with exact derivatives of the discrete solution. See the
+    module docstring for how it is reduced segment by segment (memory independent of the
+    horizon).
+
+    **Arguments:**
+
+    - `member`: ``{name: scalar}``, any of (missing ones take the defaults of `base`):
+      ``load`` (load fraction, ``m_b = 600 + 360·load`` kg: 0, 0.5, 1 for the no, half and
+      full load of Section 6.3) or ``m_b`` (sprung mass [kg]); ``speed`` [m/s];
+      ``road_class`` (ISO 8608 class index, 0 = A, 1 = B, ...; default 1; a float is allowed,
+      ``G_q = 16e-6·4^k``) or ``gq`` (``G_q(n0)`` [m³]); ``seed`` (integer; the same seed gives
+      the same road; default 0); the mem-inerter geometry ``D, d, r_h, P_h, w, rho``
+      (Table 1 by default).
+    - `adjoint`: diffrax adjoint for every :func:`memjax.simulate` call
+      (``diffrax.ForwardMode()`` for forward-mode derivatives; see
+      :func:`memjax.studies.value_and_gradient`).
+    - `duration`: simulated time [s] (default ``base.random_duration``, 10 s), a multiple of
+      `segment`.
+    - `segment`: length of one reduction segment [s], a multiple of `road_dt` and `save_dt`
+      (if longer than `duration`, one segment).
+    - `road_dt`: road grid spacing [s]; `save_dt`: sampling step of the indicators [s];
+      `substeps`: equal solver steps per road interval.
+    - `base`: :class:`~memjax.models.shimmy.ShimmyParams` for everything else (default
+      ``ShimmyParams(stroke_limit=SWEEP_STROKE_LIMIT)``).
+    - `stroke_limit`: the run stops when a mem-inerter stroke reaches ``stroke_limit · w/2``.
+      ``None`` (default) takes ``base.stroke_limit``, which is :data:`SWEEP_STROKE_LIMIT` = 0.9
+      for the default `base` (see below); a value given here replaces ``base.stroke_limit``.
+      1.0 runs to the end of the stroke.
+
+    **Returns:**
+
+    ``{name: scalar}``: the RMS of each of :data:`~memjax.models.shimmy.INDICATORS` (``BA`` [m/s²],
+    ``SWS_L``, ``SWS_R`` [m], ``DTL_L``, ``DTL_R`` [kN], ``theta1``, ``theta2``, ``theta3``
+    [rad], ``BRAA`` [rad/s²]; definitions in :mod:`memjax.models.shimmy._indicators`, samples
+    ``0, save_dt, ..., duration``), ``peak_stroke`` (largest mem-inerter stroke of either side
+    [m]), ``liftoff_L``, ``liftoff_R`` (fraction of the samples with no tire load, ``F_zi ≤ 0``),
+    ``t_final`` (end of the run [s]) and ``status`` (0 ok; otherwise the first failure, e.g.
+    the stroke constraint ``x < w/2``; then only the samples before the failing solver step
+    count, since that step ends outside the model's domain).
+
+    **Near the stroke limit.** As ``x → w/2`` the inertance ``B(x) = (b0/2)(w − 2x)`` of the
+    mem-inerter in series with the damper c4 vanishes, and so does the time constant
+    ``B(x)/c4`` of its node: with the default equal steps of 0.5 ms it drops below the
+    explicit solver's stability limit at about ``B ≈ 0.03 B(0)``, ``x ≈ 0.485 w`` (Table 1
+    device). A run integrated there amplifies rounding errors: with ``stroke_limit = 1`` the
+    batched and the unbatched program gave values up to 1.7e-2 apart on such runs of the
+    3 × 3 × 2 × 8 sweep of ``tests/test_shimmy_sweep.py``, against 1e-9 for the runs that
+    stayed below ``0.9·w/2``. Hence the default ``stroke_limit = 0.9``: such a run stops, with
+    the stroke status, where its integration is still resolved (``B ≥ 0.1 B(0)``, time constant
+    at least 3 times the step's stability limit), and every value of the sweep is reproducible.
+    """
+    # Built outside any trace, also when first called inside one (under jax.jit every array
+    # operation is staged, and the defaults must be concrete numbers here).
+    with jax.ensure_compile_time_eval():
+        base = ShimmyParams(stroke_limit=SWEEP_STROKE_LIMIT) if base is None else base
+        duration = float(base.random_duration) if duration is None else float(duration)
+    segment = min(float(segment), duration)
+    n_segments = _intervals("duration", duration, segment)
+    road_steps = _intervals("segment", segment, road_dt)
+    n_save = _intervals("segment", segment, save_dt)
+    if not (isinstance(substeps, int) and substeps >= 1):
+        raise ValueError(f"substeps must be an integer >= 1 (got {substeps!r})")
+    with jax.ensure_compile_time_eval():
+        # Built (and its mass structure detected) eagerly, also when first called in a trace.
+        system = integrated_system()
+
+    params, gq = _params(member, base)
+    if stroke_limit is not None:
+        params = eqx.tree_at(lambda p: p.stroke_limit, params,
+                             jnp.asarray(stroke_limit, jnp.result_type(float)))
+    road = random_road(_key(member.get("seed", 0)), params=params, speed=params.v, gq=gq,
+                       duration=duration, dt=road_dt)
+    args = (params, road)
+    x0, v0, aux0 = params.initial_coordinates()
+    state0 = system.initial_state(x0, v0, aux0)
+    offsets = save_dt * np.arange(n_save + 1)  # both ends of the segment
+    step = segment / (road_steps * substeps)
+    zero = jnp.zeros((), float)
+    sums0 = {"sq": jnp.zeros(len(INDICATORS)), "count": zero, "liftoff": jnp.zeros(2),
+             "peak": jnp.asarray(-jnp.inf)}
+
+    def body(carry, k):
+        state, status, t_final, sums = carry
+        t0 = k * segment
+        last = k == n_segments - 1
+        sol = simulate(system, state, args, t0=t0, t1=t0 + segment, ts=t0 + offsets,
+                       steps=road_steps * substeps, adjoint=adjoint)
+        # A segment's end sample is the next one's start: counted once, in the last segment.
+        # In a failed segment the samples of the failing step do not count (it ends outside the
+        # model's domain, e.g. at B(x) < 0); after a failure nothing counts, and later segments
+        # restart from the last good state.
+        running = status == 0
+        ok = sol.status == 0
+        reached = ok | (sol.ts < sol.t_final - 0.5 * step)
+        mask = sol.valid & reached & running & ((jnp.arange(n_save + 1) < n_save) | last)
+        series = time_series(sol, params, road)
+        # where before squaring: no NaN (past a failure) reaches the backward pass
+        sq = jnp.stack([jnp.sum(jnp.where(mask, series[n], 0.0) ** 2) for n in INDICATORS])
+        x = jnp.where(mask[:, None], sol.state.x, state.x)  # no NaN into any arithmetic
+        fz = vertical_loads(params, x[:, jnp.array([ZW1, ZW2])],
+                            jax.vmap(road.profile)(sol.ts))
+        peak = jnp.max(jnp.where(mask[:, None], strokes(params, x), -jnp.inf))
+        sums = {"sq": sums["sq"] + sq, "count": sums["count"] + jnp.sum(mask),
+                "liftoff": sums["liftoff"] + jnp.sum(mask[:, None] & (fz <= 0.0), axis=0),
+                "peak": jnp.maximum(sums["peak"], peak)}
+        new_state = jax.tree.map(lambda a, b: jnp.where(running & ok, a, b), sol.final_state,
+                                 state)
+        t_final = jnp.where(running, sol.t_final, t_final)
+        status = jnp.where(running, sol.status, status)
+        return (new_state, status, t_final, sums), None
+
+    carry0 = (state0, jnp.zeros((), int), zero, sums0)
+    (_, status, t_final, sums), _ = jax.lax.scan(body, carry0, jnp.arange(n_segments))
+    out = {name: jnp.sqrt(sums["sq"][i] / sums["count"]) for i, name in enumerate(INDICATORS)}
+    out.update(peak_stroke=sums["peak"], liftoff_L=sums["liftoff"][0] / sums["count"],
+               liftoff_R=sums["liftoff"][1] / sums["count"], t_final=t_final, status=status)
+    return out

@@ -1,0 +1,117 @@
+"""The house: each layer uses the others' public API only, and the docs cite files that exist.
+
+Walks the imports of every module of the package (parsed, not run), of the benchmarks and of the
+notebooks. A module of one layer (engine, elements, models, studies, cli) may import private
+(underscore-prefixed) modules of its own layer only; the benchmarks and notebooks none.
+"""
+
+import ast
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGE = ROOT / "memjax"
+LAYERS = ("engine", "elements", "models", "studies", "cli")
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _imports(source: str, module: str, is_package: bool):
+    """Absolute names imported by `source` (module `module`), with the imported names."""
+    package = module if is_package else module.rpartition(".")[0]
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                yield alias.name, ()
+        elif isinstance(node, ast.ImportFrom):
+            base = package
+            for _ in range(node.level - 1):
+                base = base.rpartition(".")[0]
+            name = node.module or ""
+            target = (f"{base}.{name}" if name else base) if node.level else name
+            yield target, tuple(a.name for a in node.names)
+
+
+def _layer(name: str):
+    parts = name.split(".")
+    return parts[1] if len(parts) > 1 and parts[0] == "memjax" else None
+
+
+def _private_parts(name: str, names=()):
+    parts = name.split(".")[1:] + [n for n in names if n != "*"]
+    return [p for p in parts if p.startswith("_") and not p.startswith("__")]
+
+
+def _violations_of(source, module, is_package, own_layer):
+    bad = []
+    for target, names in _imports(source, module, is_package):
+        if not target.startswith("memjax"):
+            continue
+        if _layer(target) == own_layer and own_layer is not None:
+            continue
+        if _private_parts(target, names):
+            bad.append(f"{module}: imports {target} {list(names) or ''}".rstrip())
+    return bad
+
+
+def test_layers_use_each_others_public_api_only():
+    bad = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        module = _module_name(path)
+        own = _layer(module)
+        if own is None:  # memjax/__init__.py: the package's face, re-exports the engine
+            own = "engine"
+        bad += _violations_of(path.read_text(), module, path.name == "__init__.py", own)
+    assert not bad, "\n".join(bad)
+
+
+def test_benchmarks_and_notebooks_use_public_api_only():
+    bad = []
+    for path in sorted((ROOT / "benchmarks").glob("*.py")):
+        bad += _violations_of(path.read_text(), f"benchmarks.{path.stem}", False, None)
+    for path in sorted((ROOT / "notebooks").glob("*.ipynb")):
+        cells = json.loads(path.read_text())["cells"]
+        for cell in cells:
+            if cell["cell_type"] == "code":
+                source = "".join(cell["source"])
+                source = "\n".join(line for line in source.splitlines()
+                                   if not line.lstrip().startswith(("%", "!")))
+                bad += _violations_of(source, f"notebooks.{path.stem}", False, None)
+    assert not bad, "\n".join(bad)
+
+
+def test_the_walk_catches_a_private_import():
+    """The check itself can fail: a model importing an engine module by its private name."""
+    source = "from ...engine._simulate import simulate\n"
+    assert _violations_of(source, "memjax.models.shimmy._model", False, "models")
+    assert not _violations_of("from ...engine import simulate\n",
+                              "memjax.models.shimmy._model", False, "models")
+    assert not _violations_of("from ._model import strokes\n",
+                              "memjax.models.shimmy._indicators", False, "models")
+
+
+_CITED = re.compile(r"(?<![\w/.])((?:docs|tests|benchmarks|notebooks|memjax)/[\w./-]+\.(?:md|py|ipynb|json|toml|png))")
+
+
+@pytest.mark.parametrize("folder", ["memjax", "docs", "README.md", "benchmarks", "notebooks"])
+def test_cited_paths_exist(folder):
+    """Every repository path cited in the code and the docs names a file that exists."""
+    base = ROOT / folder
+    files = [base] if base.is_file() else [p for p in base.rglob("*")
+                                            if p.suffix in (".py", ".md", ".ipynb")]
+    missing = []
+    for path in files:
+        text = path.read_text(encoding="utf-8")
+        if "NOTES.md" in text:
+            missing.append(f"{path.relative_to(ROOT)}: cites NOTES.md (not in the repository)")
+        for cited in _CITED.findall(text):
+            cited = cited.rstrip(".")
+            if not (ROOT / cited).exists():
+                missing.append(f"{path.relative_to(ROOT)}: {cited}")
+    assert not missing, "\n".join(missing)
