@@ -96,7 +96,8 @@ def test_the_walk_catches_a_private_import():
                               "memjax.models.shimmy._indicators", False, "models")
 
 
-_CITED = re.compile(r"(?<![\w/.])((?:docs|tests|benchmarks|notebooks|memjax)/[\w./-]+\.(?:md|py|ipynb|json|toml|png))")
+_CITED = re.compile(r"(?<![\w/.])((?:docs|tests|benchmarks|notebooks|memjax)/"
+                    r"[\w./-]+\.(?:md|py|ipynb|json|toml|png))")
 
 
 @pytest.mark.parametrize("folder", ["memjax", "docs", "README.md", "benchmarks", "notebooks"])

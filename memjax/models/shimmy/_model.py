@@ -264,8 +264,8 @@ def simulate_shimmy(
     **Arguments:**
 
     - `params`: :class:`~memjax.models.shimmy.ShimmyParams`.
-    - `road`: a :class:`~memjax.models.shimmy.PulseRoad` or :class:`~memjax.models.shimmy.RandomRoad` built
-      for ``params.v``.
+    - `road`: a :class:`~memjax.models.shimmy.PulseRoad` or
+      :class:`~memjax.models.shimmy.RandomRoad` built for ``params.v``.
     - `method`: ``"integrated"`` (the paper's method, the reference) or ``"classical"``.
     - `t1`: end time (default ``params.pulse_duration`` for a pulse, the road's duration for a
       random road).

@@ -138,8 +138,9 @@ class PulseRoad(AbstractRoad):
 
 
 def pulse_road(params, **overrides) -> PulseRoad:
-    """The pulse of eq 79 for a :class:`~memjax.models.shimmy.ShimmyParams`: ``A = pulse_amplitude``,
-    ``l = pulse_length``, ``v = params.v``; `overrides` go to :class:`PulseRoad`."""
+    """The pulse of eq 79 for a :class:`~memjax.models.shimmy.ShimmyParams`:
+    ``A = pulse_amplitude``, ``l = pulse_length``, ``v = params.v``; `overrides` go to
+    :class:`PulseRoad`."""
     kwargs = dict(amplitude=params.pulse_amplitude, length=params.pulse_length, speed=params.v)
     kwargs.update(overrides)
     return PulseRoad(**kwargs)

@@ -11,7 +11,8 @@ fractions and the run's status. It is a plain JAX function of a dict of scalars,
 **Memory.** The run is reduced on the fly, segment by segment: the horizon is cut into equal
 segments (`segment`, default 1 s) and a ``jax.lax.scan`` integrates one segment at a time with
 :func:`memjax.simulate` from the final state of the previous one, saves that segment on the
-fine save grid (`save_dt`, default 1 ms, the grid :func:`~memjax.models.shimmy.indicator_values` uses),
+fine save grid (`save_dt`, default 1 ms, the grid that
+:func:`~memjax.models.shimmy.indicator_values` uses),
 and keeps only running sums: the sums of squares of the nine indicators, the largest stroke,
 the lift-off counts and the number of samples. What a member holds at once is one segment's
 saves, ``O(segment / save_dt)``, plus the road itself (four arrays of ``duration / road_dt``
