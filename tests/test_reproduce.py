@@ -72,8 +72,8 @@ def test_tables_put_paper_values_beside_ours():
     assert [r["indicator"] for r in rows] == list(INDICATORS)
     ba = rows[0]
     assert (float(ba["integrated"]), float(ba["classical"])) == (1.0, 1.1)
-    assert float(ba["error"]) == pytest.approx(0.1, rel=1e-12)
-    assert (ba["paper integrated"], ba["paper classical"], ba["paper error"]) == (
+    assert float(ba["error (fraction)"]) == pytest.approx(0.1, rel=1e-12)
+    assert (ba["paper integrated"], ba["paper classical"], ba["paper error (fraction)"]) == (
         "9.4783", "11.7546", "0.2401")
     assert ba["status integrated"] == "success"
 

@@ -74,7 +74,11 @@ def _compare_with_loop(ds, spec, single):
         kind = "ran" if int(ref["status"]) == 0 else "stopped"
         report[kind][0] += 1
         assert got["status"] == int(ref["status"]), member
-        assert got["t_final"] == float(ref["t_final"]), member
+        # The sweep runs each chunk in lockstep on one step grid over the whole horizon
+        # (shimmy_batch), the single run restarts its grid in every segment: the same step
+        # times, computed in a different order, agree to an ulp, not bitwise.
+        np.testing.assert_allclose(got["t_final"], float(ref["t_final"]), rtol=1e-14, atol=0,
+                                   err_msg=str(member))
         for name in OUTPUTS:
             want = float(ref[name])
             np.testing.assert_allclose(got[name], want, rtol=1e-9, atol=0,

@@ -3,6 +3,7 @@ chunks, with on-disk resume and labelled (xarray) results."""
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 
 import equinox as eqx
@@ -20,11 +21,45 @@ FAILED = "failed"
 STATUS = "status"
 
 
+def _unwrapped(fn: Callable):
+    """``(function, args, keywords)`` of `fn`, looking through ``functools.partial``."""
+    args, keywords = (), {}
+    while isinstance(fn, functools.partial):
+        args, keywords = fn.args + args, {**fn.keywords, **keywords}
+        fn = fn.func
+    return fn, args, keywords
+
+
+def batched_form(fn: Callable) -> Callable | None:
+    """The batched form of a member function: ``fn.batched`` (a function of a batch of members,
+    ``{name: (B,) array}``, that returns the outputs with a leading batch axis), also through
+    a ``functools.partial`` of such a function (with the partial's arguments), else ``None``."""
+    inner, args, keywords = _unwrapped(fn)
+    batched = getattr(inner, "batched", None)
+    return None if batched is None else functools.partial(batched, *args, **keywords)
+
+
+def _describe(dataset: xr.Dataset, fn: Callable) -> None:
+    """Units and legends from the member function (``fn.units``: ``{output: unit}``,
+    ``fn.status_messages``: the message of each status code), as variable attributes."""
+    inner = _unwrapped(fn)[0]
+    for name, unit in (getattr(inner, "units", None) or {}).items():
+        if name in dataset:
+            dataset[name].attrs["units"] = unit
+    messages = getattr(inner, "status_messages", None)
+    legend = ("; ".join(f"{code}: {text}" for code, text in enumerate(messages))
+              if messages else "0: success; any other value: the run failed")
+    dataset[STATUS].attrs.update(long_name="status of the member's run", legend=legend)
+    dataset[FAILED].attrs.update(
+        long_name="member failed: non-zero status or a non-finite floating-point output")
+
+
 @eqx.filter_jit
 def _run_chunk(fn, batch):
     # `fn` is static (hashed by identity) and `batch` has a fixed shape, dtype and sharding, so
     # every chunk of every sweep of the same fn and chunk shape reuses one compiled program.
-    return jax.vmap(fn)(batch)
+    batched = batched_form(fn)
+    return jax.vmap(fn)(batch) if batched is None else batched(batch)
 
 
 def _place(batch: dict[str, np.ndarray], sharding: NamedSharding) -> dict:
@@ -87,7 +122,11 @@ def run_sweep(
     integer ``"status"`` (0 ok, e.g. ``memjax.Solution.status``); a zero one is added if it
     does not. It must use ``jax.numpy`` only on the member's values (they are tracers).
 
-    Members are evaluated ``chunk_size`` at a time by ``jax.vmap(fn)`` under one ``jit``. The
+    Members are evaluated ``chunk_size`` at a time by ``jax.vmap(fn)`` under one ``jit``, or,
+    if `fn` has a batched form (``fn.batched``, also through a ``functools.partial`` of `fn`:
+    a function of the whole chunk ``{name: (B,) array}``, such as
+    :func:`memjax.models.shimmy.shimmy_batch` for ``shimmy_member``, which runs the chunk in
+    lockstep with :func:`memjax.simulate_batch`), by that batched form. The
     chunk shape is fixed: the last chunk is padded by repeating its last member and the padding
     is dropped, so a sweep compiles exactly once, and another sweep with the same ``fn``,
     parameter names and dtypes and ``chunk_size`` (and devices) reuses that program whatever the
@@ -137,7 +176,9 @@ def run_sweep(
     non-finite floating-point output; a failed member's other values are kept as ``fn``
     returned them, e.g. NaN), on the spec's dimensions and coordinates. ``attrs`` record
     ``chunk_size``, ``n_chunks``, ``chunks_computed``, ``chunks_loaded``, ``n_failed`` and
-    ``n_devices``.
+    ``n_devices``; each output variable has the ``units`` attribute that ``fn.units`` gives it
+    (``{output: unit}``, if `fn` has one), and ``status`` has a ``legend`` from
+    ``fn.status_messages`` (the message of each code, if `fn` has them).
     """
     spec = as_spec(grid_or_list)
     if not (isinstance(chunk_size, int | np.integer) and chunk_size >= 1):
@@ -217,6 +258,7 @@ def run_sweep(
              "chunks_computed": n_chunks - len(finished), "chunks_loaded": len(finished),
              "n_failed": int(failed.sum()), "n_devices": n_dev}
     dataset = _dataset(spec, outputs, attrs)
+    _describe(dataset, fn)
     if chunk_store is not None:
         chunk_store.save_dataset(dataset)
     return dataset

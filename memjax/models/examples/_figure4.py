@@ -102,3 +102,9 @@ def figure4_member(params: Mapping, adjoint=None, **kwargs) -> dict:
     p = {**FIGURE4_DEFAULTS, **params}
     device = FluidMemInerter(**{name: p[name] for name in FluidMemInerter.GEOMETRY})
     return figure4_response(device, p["mass"], p["k"], p["c"], p["v0"], adjoint, **kwargs)
+
+
+#: Units of the outputs of :func:`figure4_member` (for sweep results).
+figure4_member.units = {"ptp_x": "m", "rms_acc": "m/s^2", "peak_stroke": "m", "t_final": "s"}
+#: The message of each status code of a run.
+figure4_member.status_messages = FIGURE4.status_messages

@@ -42,6 +42,7 @@ from ._road import random_road as random_road
 from ._road import stationary_variance as stationary_variance
 from ._sweep import SWEEP_STROKE_LIMIT as SWEEP_STROKE_LIMIT
 from ._sweep import road_class_gq as road_class_gq
+from ._sweep import shimmy_batch as shimmy_batch
 from ._sweep import shimmy_member as shimmy_member
 from ._tire import MagicFormula as MagicFormula
 from ._tire import smooth_positive_part as smooth_positive_part

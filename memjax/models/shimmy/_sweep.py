@@ -40,9 +40,16 @@ import jax.numpy as jnp
 import numpy as np
 
 from ...elements import FluidMemInerter
-from ...engine import simulate
-from ._indicators import INDICATORS, time_series
-from ._model import ROAD_SUBSTEPS, ZW1, ZW2, integrated_system, strokes
+from ...engine import (
+    AbstractReduction,
+    Extrema,
+    Mean,
+    simulate,
+    simulate_batch,
+    status_messages,
+)
+from ._indicators import INDICATORS, indicator_signals, time_series
+from ._model import ROAD_SUBSTEPS, STROKE_CONSTRAINTS, ZW1, ZW2, integrated_system, strokes
 from ._params import SPRUNG_MASS, ShimmyParams
 from ._road import ISO8608_GQ, random_road
 from ._tire import vertical_loads
@@ -203,7 +210,6 @@ def shimmy_member(
     x0, v0, aux0 = params.initial_coordinates()
     state0 = system.initial_state(x0, v0, aux0)
     offsets = save_dt * np.arange(n_save + 1)  # both ends of the segment
-    step = segment / (road_steps * substeps)
     zero = jnp.zeros((), float)
     sums0 = {"sq": jnp.zeros(len(INDICATORS)), "count": zero, "liftoff": jnp.zeros(2),
              "peak": jnp.asarray(-jnp.inf)}
@@ -215,13 +221,12 @@ def shimmy_member(
         sol = simulate(system, state, args, t0=t0, t1=t0 + segment, ts=t0 + offsets,
                        steps=road_steps * substeps, adjoint=adjoint)
         # A segment's end sample is the next one's start: counted once, in the last segment.
-        # In a failed segment the samples of the failing step do not count (it ends outside the
-        # model's domain, e.g. at B(x) < 0); after a failure nothing counts, and later segments
+        # In a failed segment only its valid window counts (the samples before the first one
+        # outside the model's domain); after a failure nothing counts, and later segments
         # restart from the last good state.
         running = status == 0
         ok = sol.status == 0
-        reached = ok | (sol.ts < sol.t_final - 0.5 * step)
-        mask = sol.valid & reached & running & ((jnp.arange(n_save + 1) < n_save) | last)
+        mask = sol.valid & running & ((jnp.arange(n_save + 1) < n_save) | last)
         series = time_series(sol, params, road)
         # where before squaring: no NaN (past a failure) reaches the backward pass
         sq = jnp.stack([jnp.sum(jnp.where(mask, series[n], 0.0) ** 2) for n in INDICATORS])
@@ -244,3 +249,106 @@ def shimmy_member(
     out.update(peak_stroke=sums["peak"], liftoff_L=sums["liftoff"][0] / sums["count"],
                liftoff_R=sums["liftoff"][1] / sums["count"], t_final=t_final, status=status)
     return out
+
+
+class _SweepSums(AbstractReduction):
+    """The running summaries of :func:`shimmy_batch`: the means of the squared indicator
+    signals and of the lift-off flags, and the extremes of the strokes."""
+
+    def init(self, value):
+        squares, liftoff, stroke = value
+        return Mean().init((squares, liftoff)), Extrema().init(stroke)
+
+    def update(self, acc, value):
+        squares, liftoff, stroke = value
+        means, extremes = acc
+        return Mean().update(means, (squares, liftoff)), Extrema().update(extremes, stroke)
+
+    def finish(self, acc):
+        means, extremes = acc
+        return Mean().finish(means), Extrema().finish(extremes)
+
+
+def _sweep_signals(t, state, args):
+    """What :func:`shimmy_batch` folds in at each save time: the squared indicator signals,
+    the lift-off flags ``F_zi ≤ 0`` and the strokes."""
+    params, road = args
+    fz = vertical_loads(params, state.x[jnp.array([ZW1, ZW2])], road.profile(t))
+    return (indicator_signals(t, state, args) ** 2, (fz <= 0.0).astype(state.x.dtype),
+            strokes(params, state.x))
+
+
+def shimmy_batch(
+    members: Mapping,
+    *,
+    duration: float | None = None,
+    segment: float = 1.0,
+    road_dt: float = 1e-3,
+    save_dt: float = 1e-3,
+    substeps: int = ROAD_SUBSTEPS,
+    base: ShimmyParams | None = None,
+    stroke_limit: float | None = None,
+) -> dict:
+    """:func:`shimmy_member` for a whole batch of members at once, in lockstep: the fast path
+    that :func:`memjax.studies.run_sweep` takes for ``shimmy_member`` (``shimmy_member.batched``).
+
+    The same runs and the same summaries as ``jax.vmap(shimmy_member)`` (equal to rounding;
+    ``tests/test_shimmy_sweep.py``), computed by one :func:`memjax.simulate_batch` over the
+    whole horizon with the summaries folded in inside its loop (:class:`memjax.Mean` of the
+    squared signals and lift-off flags, :class:`memjax.Extrema` of the strokes), so that the
+    memory does not grow with the horizon either.
+
+    **Arguments:**
+
+    - `members`: ``{name: (B,) array}``, the parameters of :func:`shimmy_member` with a leading
+      batch axis.
+    - `duration`, `road_dt`, `save_dt`, `substeps`, `base`, `stroke_limit`: as for
+      :func:`shimmy_member`. `segment` is accepted for the same signature and not used (the
+      lockstep loop needs no segments).
+
+    **Returns:**
+
+    The outputs of :func:`shimmy_member`, each with a leading batch axis.
+    """
+    del segment
+    with jax.ensure_compile_time_eval():
+        base = ShimmyParams(stroke_limit=SWEEP_STROKE_LIMIT) if base is None else base
+        duration = float(base.random_duration) if duration is None else float(duration)
+        system = integrated_system()
+    road_steps = _intervals("duration", duration, road_dt)
+    n_save = _intervals("duration", duration, save_dt)
+    if not (isinstance(substeps, int) and substeps >= 1):
+        raise ValueError(f"substeps must be an integer >= 1 (got {substeps!r})")
+    size = int(np.shape(next(iter(members.values())))[0])
+
+    def member_args(member):
+        params, gq = _params(member, base)
+        if stroke_limit is not None:
+            params = eqx.tree_at(lambda p: p.stroke_limit, params,
+                                 jnp.asarray(stroke_limit, jnp.result_type(float)))
+        road = random_road(_key(member.get("seed", 0)), params=params, speed=params.v, gq=gq,
+                           duration=duration, dt=road_dt)
+        x0, v0, aux0 = params.initial_coordinates()
+        return system.initial_state(x0, v0, aux0), (params, road)
+
+    members = {name: jnp.broadcast_to(jnp.asarray(v), (size,)) for name, v in members.items()}
+    states, args = jax.vmap(member_args)(members)
+    ts = save_dt * np.arange(n_save + 1)
+    sol = simulate_batch(system, states, args, t1=duration, ts=ts, steps=road_steps * substeps,
+                         save_fn=_sweep_signals, reduction=_SweepSums())
+    (mean_squares, liftoff), (high, _) = sol.saved
+    out = {name: jnp.sqrt(mean_squares[:, i]) for i, name in enumerate(INDICATORS)}
+    out.update(peak_stroke=jnp.max(high, axis=-1), liftoff_L=liftoff[:, 0],
+               liftoff_R=liftoff[:, 1], t_final=sol.t_final, status=sol.status)
+    return out
+
+
+#: The batched form that :func:`memjax.studies.run_sweep` uses for this member function.
+shimmy_member.batched = shimmy_batch
+#: Units of the outputs (the RMS of each indicator has the indicator's unit).
+shimmy_member.units = {"BA": "m/s^2", "SWS_L": "m", "SWS_R": "m", "DTL_L": "kN", "DTL_R": "kN",
+                       "theta1": "rad", "theta2": "rad", "theta3": "rad", "BRAA": "rad/s^2",
+                       "peak_stroke": "m", "liftoff_L": "1 (fraction of samples)",
+                       "liftoff_R": "1 (fraction of samples)", "t_final": "s"}
+#: The message of each status code of a run (the stroke constraints are codes 5 and 6).
+shimmy_member.status_messages = status_messages(STROKE_CONSTRAINTS)

@@ -282,8 +282,10 @@ def _status_note(r: CaseResult) -> str:
     return "; ".join(parts) + f" — statistics over the common window [0, {r.window_end:.3f}] s"
 
 
-HEADER = ("indicator", "unit", "integrated", "classical", "error", "paper integrated",
-          "paper classical", "paper error")
+#: Columns of a table row; values in the row's unit, errors as fractions (0.05 = 5 %; the
+#: Markdown tables print them in per cent).
+HEADER = ("indicator", "unit", "integrated", "classical", "error (fraction)",
+          "paper integrated", "paper classical", "paper error (fraction)")
 
 
 def table_rows(r: CaseResult, paper: dict | None):
