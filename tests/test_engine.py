@@ -266,7 +266,7 @@ def test_stroke_limit_gives_failed_status_not_nan():
     reached = np.asarray(sol.valid)
     assert reached.sum() >= 2
     assert np.all(np.isfinite(np.asarray(sol.state.x)[reached]))
-    assert np.all(np.asarray(sol.state.x)[reached, 0] < W / 2 + 0.01)
+    assert np.all(np.asarray(sol.state.x)[reached, 0] < W / 2)
 
 
 def test_singular_mass_matrix_is_reported():
@@ -323,3 +323,94 @@ def test_invalid_system_definitions():
         IntegratedLagrangian(lbar, 1, names=("a", "b"))
     with pytest.raises(ValueError, match="state.x"):
         IntegratedLagrangian(lbar, 1).initial_state([0.0, 1.0], [0.0])
+
+
+# --- the valid window: only states inside the model's domain --------------------------------
+@pytest.mark.parametrize("steps", [None, 40])
+def test_valid_window_ends_at_the_last_state_inside_the_domain(steps):
+    """A run driven through the stroke limit, saved more finely than it steps: every save
+    time in the window has a stroke below w/2, the first reached save time after the window is
+    outside the domain, and nothing outside the window is a number."""
+    system = fluid_system()
+    ts = jnp.linspace(0.0, 1.0, 401)
+    sol = simulate(system, system.initial_state([0.0], [3.0]), FLUID, t1=1.0, ts=ts,
+                   steps=steps)
+    assert int(sol.status) == memjax.Status.FIRST_CONSTRAINT
+    valid, x = np.asarray(sol.valid), np.asarray(sol.state.x)[:, 0]
+    n = int(valid.sum())
+    assert n >= 2 and np.all(valid[:n]) and not np.any(valid[n:])  # a prefix
+    assert np.all(x[:n] < W / 2)
+    assert np.all(np.isnan(x[n:])) and np.all(np.isnan(np.asarray(sol.accelerations)[n:]))
+    assert float(sol.final_state.x[0]) >= W / 2  # where it stopped: outside, kept for the cause
+    assert float(ts[n - 1]) < float(sol.t_final)
+
+
+def test_lockstep_valid_window_and_reductions_equal_simulate():
+    """simulate_batch (history and in-loop reduction) has the valid window of
+    jax.vmap(simulate) for members that stop inside a step and members that run through."""
+    system = fluid_system()
+    ts = np.linspace(0.0, 1.0, 401)
+    v0 = jnp.array([0.1, 3.0, 2.5])
+    states = jax.vmap(lambda v: system.initial_state(jnp.zeros(1), v[None]))(v0)
+    devices = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (3,) + a.shape), FLUID)
+    ref = jax.vmap(lambda s, d: simulate(system, s, d, t1=1.0, ts=ts, steps=40))(states, devices)
+    hist = memjax.simulate_batch(system, states, devices, t1=1.0, ts=ts, steps=40)
+    np.testing.assert_array_equal(hist.valid, ref.valid)
+    np.testing.assert_array_equal(hist.status, ref.status)
+    np.testing.assert_allclose(hist.state.x, ref.state.x, rtol=1e-11, atol=1e-14)
+
+    def stroke(t, state, device):
+        return state.x[0]
+
+    ext = memjax.simulate_batch(system, states, devices, t1=1.0, ts=ts, steps=40,
+                                save_fn=stroke, reduction=memjax.Extrema())
+    np.testing.assert_array_equal(ext.valid, ref.valid)
+    x = np.asarray(ref.state.x)[..., 0]
+    valid = np.asarray(ref.valid)
+    np.testing.assert_allclose(ext.saved[0], np.where(valid, x, -np.inf).max(axis=1),
+                               rtol=1e-11)
+    assert np.all(np.asarray(ext.saved[0]) < W / 2)
+
+
+def test_accelerations_are_nan_where_the_mass_matrix_is_indefinite():
+    """Figure 4 system with M = 1 kg at x = 0.06 m: B(x) = (b0/2)(w − 2x) ≈ −4.1 kg, so
+    M + B < 0. There are no accelerations there: NaN, not a number that means nothing."""
+    def lbar(t, zeta, zeta_dot, args):
+        return FLUID.co_energy(zeta_dot[0]) + 0.5 * 1.0 * zeta_dot[0] ** 2
+
+    system = IntegratedLagrangian(lbar, 1)
+    inside = system.accelerations(0.0, system.initial_state([0.0], [0.1]))
+    outside = system.accelerations(0.0, system.initial_state([0.06], [0.1]))
+    assert np.all(np.isfinite(np.asarray(inside)))
+    assert np.all(np.isnan(np.asarray(outside)))
+
+
+def test_non_finite_initial_state_is_reported_as_such():
+    """A NaN state is the first cause, even though the stroke constraint fails there too."""
+    system = fluid_system()
+    sol = simulate(system, system.initial_state([jnp.nan], [0.1]), FLUID, t1=0.1,
+                   ts=jnp.linspace(0.0, 0.1, 5))
+    assert int(sol.status) == memjax.Status.NONFINITE
+    assert sol.message() == "non-finite state"
+    assert not np.any(np.asarray(sol.valid))
+
+
+def test_python_float_args_do_not_recompile():
+    """A new Python float in args is a new input of the compiled program, not a new program
+    (the Lagrangian is traced once per compilation: the count says how many there were)."""
+    traces = []
+
+    def lbar(t, zeta, zeta_dot, args):
+        traces.append(1)
+        return 0.5 * args["m"] * zeta_dot[0] ** 2 - 0.5 * args["k"] * zeta[0] ** 2
+
+    system = IntegratedLagrangian(lbar, 1)
+    state0 = system.initial_state([0.01], [0.0])
+    first = simulate(system, state0, {"m": 1.0, "k": 100.0}, t1=0.5, steps=50)
+    count = len(traces)
+    second = simulate(system, state0, {"m": 1.0, "k": 150.0}, t1=0.5, steps=50)
+    assert len(traces) == count
+    # and the value did change: ω = √(k/m)
+    np.testing.assert_allclose(first.final_state.x[0], 0.01 * np.cos(10.0 * 0.5), rtol=1e-6)
+    np.testing.assert_allclose(second.final_state.x[0], 0.01 * np.cos(np.sqrt(150) * 0.5),
+                               rtol=1e-6)

@@ -157,3 +157,20 @@ def test_reparameterised_gradient():
     np.testing.assert_allclose(g, float(rms(64e-6)) / (2 * 64e-6), rtol=1e-12)
     dv = jax.grad(lambda v: jnp.sum(random_road(key, speed=v, duration=1.0).heights))(20.0)
     assert np.isfinite(float(dv))
+
+
+def test_road_class_has_one_spelling_in_two_forms():
+    """A letter and its index give the same G_q (ISO 8608: 16e-6 · 4^k m³) and the same road."""
+    from memjax.models.shimmy import ISO8608_GQ, random_road, road_class_gq
+
+    for k, letter in enumerate("ABCDEFGH"):
+        assert float(road_class_gq(letter)) == ISO8608_GQ[letter] == 16e-6 * 4.0**k
+        np.testing.assert_allclose(road_class_gq(k), ISO8608_GQ[letter], rtol=1e-15)
+    key = jax.random.key(3)
+    a = random_road(key, "C", speed=20.0, duration=0.5)
+    b = random_road(key, 2, speed=20.0, duration=0.5)
+    np.testing.assert_array_equal(a.heights, b.heights)
+    with pytest.raises(ValueError, match="road_class must be one of A, B"):
+        road_class_gq("Z")
+    with pytest.raises(ValueError, match=r"road_class index must be in \[0, 7\]"):
+        road_class_gq(9)

@@ -139,3 +139,26 @@ def test_validation():
 
     np.testing.assert_allclose(float(jax.grad(ff0_of)(600.0)), 0.5 * 1.22 / 2.693 * 9.81,
                                rtol=1e-14)
+
+
+def test_tire_readings_are_parameters():
+    """Both readings of eq 74's sign and the three of F_z <= 0 (ShimmyParams.tire_force_sign,
+    tire_liftoff), against the Magic Formula's own shape MF(α, F_z)."""
+    alpha, fz = 0.01, 2000.0
+    mf = float(TIRE.shape(alpha * 180.0 / np.pi, fz / 1000.0))
+    assert mf > 0
+    assert float(TIRE.lateral_force(alpha, fz, -1.0)) == pytest.approx(-mf, rel=1e-12)
+    assert float(TIRE.lateral_force(alpha, fz, +1.0)) == pytest.approx(mf, rel=1e-12)
+    # a lifted wheel: no force when clipped or smoothed; eq 75 at a negative load as printed
+    # reverses the force (D = (p_D1 F_z + p_D2) F_z < 0)
+    assert float(TIRE.lateral_force(alpha, -500.0, liftoff="clip")) == 0.0
+    assert float(TIRE.lateral_force(alpha, -500.0, liftoff="smooth")) == 0.0
+    raw = float(TIRE.lateral_force(alpha, -500.0, liftoff="none"))
+    assert raw == pytest.approx(-float(TIRE.shape(alpha * 180.0 / np.pi, -0.5)), rel=1e-12)
+    assert raw > 0  # the opposite sign of the loaded wheel's −MF
+    with pytest.raises(ValueError, match="tire_force_sign must be -1"):
+        ShimmyParams(tire_force_sign=0.5)
+    with pytest.raises(ValueError, match="tire_liftoff must be one of"):
+        ShimmyParams(tire_liftoff="hard")
+    with pytest.raises(ValueError, match="liftoff must be one of"):
+        TIRE.lateral_force(alpha, fz, liftoff="hard")

@@ -392,88 +392,191 @@ def _sub_jaxpr(eqn):
     return None
 
 
+# -- the rules, one per primitive ------------------------------------------------------------
+# Each rule is ``rule(eqn, invals, in_avals, ctx) -> list of outputs``, or ``None`` where it
+# does not apply (then the primitive falls back to ``jax.vmap``, see `_fallback`). Rules that
+# work element by element apply only while the operands are small (`_is_large`).
+
+_CALLS = ("pjit", "jit", "closed_call", "core_call", "custom_jvp_call", "custom_vjp_call",
+          "custom_vjp_call_jaxpr", "remat", "checkpoint", "custom_lin")
+
+
+def _rule_call(eqn, invals, in_avals, ctx):
+    sub = _sub_jaxpr(eqn)
+    if sub is None:
+        return None
+    # A custom_jvp/custom_vjp call's own consts are its leading operands: all of the operands
+    # go to the primal jaxpr unchanged.
+    jaxpr, consts = sub
+    return _eval_jaxpr(jaxpr, consts, invals, ctx)
+
+
+def _rule_platform_index(eqn, invals, in_avals, ctx):
+    dtype = eqn.outvars[0].aval.dtype
+    return [np.asarray(_platform_index(eqn.params["platforms"]), dtype=dtype)]
+
+
+def _rule_elementwise(eqn, invals, in_avals, ctx):
+    out_aval = eqn.outvars[0].aval
+    if _is_large(invals, in_avals) or not all(_broadcastable(a.shape, out_aval.shape)
+                                              for a in in_avals):
+        return None
+    es = [_elems(x, a, ctx) if a.shape else _elems(x, a, ctx).reshape(())
+          for x, a in zip(invals, in_avals)]
+    shape = out_aval.shape
+    es = [np.broadcast_to(e, shape) for e in es]
+    out = np.empty(shape, dtype=object)
+    add = eqn.primitive.name in ("add", "add_any")
+    for idx in np.ndindex(shape):
+        vals = [e[idx] for e in es]
+        r = _add(*vals) if add else _bind_elementwise(eqn.primitive, eqn.params, vals, out_aval)
+        out[idx] = _cast(r, out_aval)
+    return [out]
+
+
+def _rule_stack(eqn, invals, in_avals, ctx):
+    es = [_elems(x, a, ctx) for x, a in zip(invals, in_avals)]
+    return [np.stack(es, axis=eqn.params["axis"])]
+
+
+def _rule_unstack(eqn, invals, in_avals, ctx):
+    e = _elems(invals[0], in_avals[0], ctx)
+    axis = eqn.params["axis"]
+    return [np.take(e, i, axis=axis) for i in range(e.shape[axis])]
+
+
+def _rule_iota(eqn, invals, in_avals, ctx):
+    with jax.ensure_compile_time_eval():
+        return [_elems(np.asarray(eqn.primitive.bind(**eqn.params)), eqn.outvars[0].aval, ctx)]
+
+
+def _small(rule):
+    """`rule`, applied only while the operands are small enough to split into elements."""
+
+    @functools.wraps(rule)
+    def wrapped(eqn, invals, in_avals, ctx):
+        return None if _is_large(invals, in_avals) else rule(eqn, invals, in_avals, ctx)
+
+    return wrapped
+
+
+def _first(invals, in_avals, ctx):
+    return _elems(invals[0], in_avals[0], ctx)
+
+
+@_small
+def _rule_squeeze(eqn, invals, in_avals, ctx):
+    return [np.squeeze(_first(invals, in_avals, ctx), axis=tuple(eqn.params["dimensions"]))]
+
+
+@_small
+def _rule_reshape(eqn, invals, in_avals, ctx):
+    if eqn.params.get("dimensions") is not None:
+        return _rule_move(eqn, invals, in_avals, ctx)
+    return [_first(invals, in_avals, ctx).reshape(eqn.params["new_sizes"])]
+
+
+@_small
+def _rule_pad(eqn, invals, in_avals, ctx):
+    value = _elems(invals[1], in_avals[1], ctx).reshape(())[()]
+    return [_pad(_first(invals, in_avals, ctx), value, eqn.params["padding_config"])]
+
+
+@_small
+def _rule_transpose(eqn, invals, in_avals, ctx):
+    return [np.transpose(_first(invals, in_avals, ctx), eqn.params["permutation"])]
+
+
+@_small
+def _rule_rev(eqn, invals, in_avals, ctx):
+    return [np.flip(_first(invals, in_avals, ctx), axis=tuple(eqn.params["dimensions"]))]
+
+
+@_small
+def _rule_concatenate(eqn, invals, in_avals, ctx):
+    return [np.concatenate([_elems(x, a, ctx) for x, a in zip(invals, in_avals)],
+                           axis=eqn.params["dimension"])]
+
+
+@_small
+def _rule_broadcast_in_dim(eqn, invals, in_avals, ctx):
+    if len(invals) != 1:
+        return _rule_move(eqn, invals, in_avals, ctx)
+    e = _first(invals, in_avals, ctx)
+    shape = tuple(eqn.params["shape"])
+    expanded = [1] * len(shape)
+    for src, dst in enumerate(eqn.params["broadcast_dimensions"]):
+        expanded[dst] = e.shape[src]
+    return [np.broadcast_to(e.reshape(expanded), shape)]
+
+
+@_small
+def _rule_slice(eqn, invals, in_avals, ctx):
+    if eqn.params.get("strides") is not None:
+        return _rule_move(eqn, invals, in_avals, ctx)
+    sl = tuple(slice(s, e) for s, e in zip(eqn.params["start_indices"],
+                                           eqn.params["limit_indices"]))
+    return [_first(invals, in_avals, ctx)[sl]]
+
+
+@_small
+def _rule_move(eqn, invals, in_avals, ctx):
+    out = _move(eqn.primitive, eqn.params, invals, in_avals, ctx)
+    return None if out is None else [out]
+
+
+@_small
+def _rule_scatter_add(eqn, invals, in_avals, ctx):
+    out = _scatter_add(eqn.params, invals, in_avals, ctx)
+    return None if out is None else [out]
+
+
+@_small
+def _rule_dot_general(eqn, invals, in_avals, ctx):
+    return [_cast_all(_dot_general(eqn.params, invals, in_avals, ctx), eqn.outvars[0].aval)]
+
+
+@_small
+def _rule_reduce(eqn, invals, in_avals, ctx):
+    return [_cast_all(_reduce(eqn.primitive.name, eqn.params, invals, in_avals, ctx),
+                      eqn.outvars[0].aval)]
+
+
+def _rule_cond(eqn, invals, in_avals, ctx):
+    index = _const_value(invals[0], in_avals[0])
+    if index is None:
+        return None
+    branch = eqn.params["branches"][int(index)]
+    return _eval_jaxpr(branch.jaxpr, branch.consts, invals[1:], ctx)
+
+
+_RULES = {
+    **{name: _rule_call for name in _CALLS},
+    **{name: _rule_elementwise for name in _ELEMENTWISE},
+    **{name: _rule_move for name in _MOVE},
+    **{name: _rule_reduce for name in _REDUCE},
+    "platform_index": _rule_platform_index,
+    "stack": _rule_stack,
+    "unstack": _rule_unstack,
+    "iota": _rule_iota,
+    "squeeze": _rule_squeeze,
+    "reshape": _rule_reshape,
+    "pad": _rule_pad,
+    "transpose": _rule_transpose,
+    "rev": _rule_rev,
+    "concatenate": _rule_concatenate,
+    "broadcast_in_dim": _rule_broadcast_in_dim,
+    "slice": _rule_slice,
+    "scatter-add": _rule_scatter_add,
+    "dot_general": _rule_dot_general,
+    "cond": _rule_cond,
+}
+
+
 def _eval_eqn(eqn, invals, in_avals, ctx):
-    prim, params = eqn.primitive, eqn.params
-    name = prim.name
-    out_avals = [v.aval for v in eqn.outvars]
-    if name in ("pjit", "jit", "closed_call", "core_call", "custom_jvp_call", "custom_vjp_call",
-                "custom_vjp_call_jaxpr", "remat", "checkpoint", "custom_lin"):
-        sub = _sub_jaxpr(eqn)
-        if sub is not None:
-            # A custom_jvp/custom_vjp call's own consts are its leading operands: all of the
-            # operands go to the primal jaxpr unchanged.
-            jaxpr, consts = sub
-            return _eval_jaxpr(jaxpr, consts, invals, ctx)
-    if name == "platform_index":
-        return [np.asarray(_platform_index(params["platforms"]), dtype=out_avals[0].dtype)]
-    if (name in _ELEMENTWISE and not _is_large(invals, in_avals)
-            and all(_broadcastable(a.shape, out_avals[0].shape) for a in in_avals)):
-        es = [_elems(x, a, ctx) if a.shape else _elems(x, a, ctx).reshape(())
-              for x, a in zip(invals, in_avals)]
-        shape = out_avals[0].shape
-        es = [np.broadcast_to(e, shape) for e in es]
-        out = np.empty(shape, dtype=object)
-        for idx in np.ndindex(shape):
-            vals = [e[idx] for e in es]
-            if name in ("add", "add_any"):
-                r = _add(*vals)
-            else:
-                r = _bind_elementwise(prim, params, vals, out_avals[0])
-            out[idx] = _cast(r, out_avals[0])
-        return [out]
-    if name == "stack":
-        es = [_elems(x, a, ctx) for x, a in zip(invals, in_avals)]
-        return [np.stack(es, axis=params["axis"])]
-    if name == "unstack":
-        e = _elems(invals[0], in_avals[0], ctx)
-        return [np.take(e, i, axis=params["axis"]) for i in range(e.shape[params["axis"]])]
-    if name == "iota":
-        with jax.ensure_compile_time_eval():
-            return [_elems(np.asarray(prim.bind(**params)), out_avals[0], ctx)]
-    if name in _MOVE and not _is_large(invals, in_avals):
-        if name == "squeeze":
-            return [np.squeeze(_elems(invals[0], in_avals[0], ctx),
-                               axis=tuple(params["dimensions"]))]
-        if name == "reshape" and params.get("dimensions") is None:
-            return [_elems(invals[0], in_avals[0], ctx).reshape(params["new_sizes"])]
-        if name == "pad":
-            return [_pad(_elems(invals[0], in_avals[0], ctx),
-                         _elems(invals[1], in_avals[1], ctx).reshape(())[()],
-                         params["padding_config"])]
-        if name == "transpose":
-            return [np.transpose(_elems(invals[0], in_avals[0], ctx), params["permutation"])]
-        if name == "rev":
-            return [np.flip(_elems(invals[0], in_avals[0], ctx), axis=tuple(params["dimensions"]))]
-        if name == "concatenate":
-            return [np.concatenate([_elems(x, a, ctx) for x, a in zip(invals, in_avals)],
-                                   axis=params["dimension"])]
-        if name == "broadcast_in_dim" and len(invals) == 1:
-            e = _elems(invals[0], in_avals[0], ctx)
-            shape = tuple(params["shape"])
-            expanded = [1] * len(shape)
-            for src, dst in enumerate(params["broadcast_dimensions"]):
-                expanded[dst] = e.shape[src]
-            return [np.broadcast_to(e.reshape(expanded), shape)]
-        if name == "slice" and params.get("strides") is None:
-            sl = tuple(slice(s, e) for s, e in zip(params["start_indices"],
-                                                   params["limit_indices"]))
-            return [_elems(invals[0], in_avals[0], ctx)[sl]]
-        out = _move(prim, params, invals, in_avals, ctx)
-        if out is not None:
-            return [out]
-    if name == "scatter-add" and not _is_large(invals, in_avals):
-        out = _scatter_add(params, invals, in_avals, ctx)
-        if out is not None:
-            return [out]
-    if name == "dot_general" and not _is_large(invals, in_avals):
-        return [_cast_all(_dot_general(params, invals, in_avals, ctx), out_avals[0])]
-    if name in _REDUCE and not _is_large(invals, in_avals):
-        return [_cast_all(_reduce(name, params, invals, in_avals, ctx), out_avals[0])]
-    if name == "cond" and _const_value(invals[0], in_avals[0]) is not None:
-        index = int(_const_value(invals[0], in_avals[0]))
-        branch = params["branches"][index]
-        return _eval_jaxpr(branch.jaxpr, branch.consts, invals[1:], ctx)
-    return _fallback(eqn, invals, in_avals, ctx)
+    rule = _RULES.get(eqn.primitive.name)
+    out = None if rule is None else rule(eqn, invals, in_avals, ctx)
+    return _fallback(eqn, invals, in_avals, ctx) if out is None else out
 
 
 def _broadcastable(shape, target) -> bool:

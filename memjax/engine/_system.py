@@ -98,8 +98,7 @@ def euler_lagrange_parts(
     # momentum along (1, q̇) with q̇ held fixed, which vanishes without any computation for the
     # usual ℓ = T(q̇) − V(t, q); and the columns of M as jvps of the momentum in q̇ alone, one
     # per coordinate or one per colour of a known sparsity structure. A single batched jvp
-    # along (t, q, q̇) instead carried the potential's terms through every column of M
-    # (2.4x the FLOPs of the shimmy model's vector field).
+    # along (t, q, q̇) instead would carry the potential's terms through every column of M.
     t = jnp.asarray(t, dtype=q.dtype)
     gq = jax.grad(ell, argnums=1)(t, q, qdot, args)
     _, dp_explicit = jax.jvp(lambda t_, q_: momentum(t_, q_, qdot), (t, q),

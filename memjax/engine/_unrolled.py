@@ -100,9 +100,7 @@ def rolled_stages(tableau, fn, t0, t1, y0, f0, aux0=None):
     The stage increments go into a buffer ``(stages, ...)`` and each stage's input is the
     tableau row times the buffer. Slower than straight-line code, but a reverse-mode program
     holds one copy of the vector field's adjoint instead of one per stage, so it compiles
-    faster: on the shimmy pulse (64 members on one CPU device, one process) the gradient
-    compiled in 10.9 against 17.1 s and ran in 2.1-2.4 against 1.6-1.9 s with the stages
-    unrolled (and their inputs materialized, see :func:`unrolled_stages`).
+    faster (and runs slower; docs/performance.md).
     """
     h = t1 - t0
     stages = len(tableau.c) + 1

@@ -32,10 +32,8 @@ named in `free`). Feasibility has two parts:
   resolution. A ``μ > 0`` (or a schedule ``μ(step)``) adds gradient information before the wall
   is reached, at the price of a barrier optimum of order ``μ / |dJ/ds|`` inside the constraint
   and, with momentum optimisers such as Adam at a fixed learning rate, of iterates bouncing
-  off the steep barrier (measured on the stroke-bound Figure 4 problem of
-  ``tests/test_sizing.py``: after 100 steps of Adam at 0.05 with ``μ = 1e-3`` the last iterate
-  was 0.25 % (normalised slack) inside the constraint and 0.1 % above the optimum on it; with
-  ``μ = 0`` Adam reached the constraint to a slack of 3e-10 and stalled there).
+  off the steep barrier (docs/performance.md has a measurement on the stroke-bound Figure 4
+  problem of ``tests/test_sizing.py``).
 
 The reported optimum is the iterate with the lowest objective ``J`` (all iterates are feasible).
 """

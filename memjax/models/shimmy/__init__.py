@@ -39,9 +39,9 @@ from ._road import RandomRoad as RandomRoad
 from ._road import iso8608_psd as iso8608_psd
 from ._road import pulse_road as pulse_road
 from ._road import random_road as random_road
+from ._road import road_class_gq as road_class_gq
 from ._road import stationary_variance as stationary_variance
 from ._sweep import SWEEP_STROKE_LIMIT as SWEEP_STROKE_LIMIT
-from ._sweep import road_class_gq as road_class_gq
 from ._sweep import shimmy_batch as shimmy_batch
 from ._sweep import shimmy_member as shimmy_member
 from ._tire import MagicFormula as MagicFormula

@@ -122,7 +122,8 @@ def tire_loads(t, state: State, args):
 def lateral_forces(t, state: State, args):
     """Lateral tire forces ``(F_Y1, F_Y2)`` [N] (eqs 74-76) at a state."""
     p, _ = args
-    return p.tire.lateral_force(state.aux, tire_loads(t, state, args))
+    return p.tire.lateral_force(state.aux, tire_loads(t, state, args), p.tire_force_sign,
+                                p.tire_liftoff)
 
 
 def _forces(t, state: State, args):

@@ -14,7 +14,7 @@ from jaxtyping import Array, Float
 
 from ...elements import FluidMemInerter
 from ...engine import as_float_array, check_finite, check_positive, is_concrete
-from ._tire import MagicFormula
+from ._tire import TIRE_LIFTOFF, MagicFormula
 
 #: Sprung masses of the three load cases of Section 6.3 [kg] (m_2N, m_2H, m_2F).
 SPRUNG_MASS = {"none": 600.0, "half": 780.0, "full": 960.0}
@@ -96,6 +96,17 @@ class ShimmyParams(eqx.Module):
       eq 73 as printed (no g).
     - `textbook_front_load` = False: eq 77 as printed, ``F_f0 = ½ a/(a+b) (m_b + 4 m_w) g``;
       True uses ``b/(a+b)``, the textbook front share (``a`` is COG to *front* axle).
+    - `tire_force_sign` = −1: the lateral force is ``F_Y = −MF(α)`` (opposing the slip), so
+      that the moment ``−F_Y (Rγ + e)`` of eq 66 aligns a steered wheel, as a pneumatic trail
+      does. Eq 74 printed literally gives ``F_Y = +MF(α)`` (``tire_force_sign = +1``), with
+      which the tire moment steers the wheel further (docs/paper.md §3).
+    - `tire_liftoff` = ``"smooth"``: the Magic Formula is evaluated at a C² smooth positive
+      part of the load (:func:`~memjax.models.shimmy.smooth_positive_part`, width
+      ``tire.liftoff_width``), so a lifted wheel (``F_z ≤ 0``) has exactly no lateral force
+      and the force stays differentiable. ``"clip"`` uses ``max(F_z, 0)`` (the same without
+      smoothing: a kink at ``F_z = 0``); ``"none"`` evaluates eq 75 at ``F_z`` as it is, as
+      printed (a negative load then gives a lateral force of reversed sign). The paper has no
+      unilateral contact and says nothing about ``F_z ≤ 0`` (docs/paper.md §3).
     - `g` = 9.81 m/s².
     - `stroke_limit` = 1.0: a run stops (the stroke constraint of
       :func:`~memjax.models.shimmy.integrated_system`) when a mem-inerter stroke reaches
@@ -153,12 +164,14 @@ class ShimmyParams(eqx.Module):
     theta2_0: Float[Array, ""] = eqx.field(converter=as_float_array, default=0.02)
     theta3_0: Float[Array, ""] = eqx.field(converter=as_float_array, default=0.0)
     caster_sign: Float[Array, ""] = eqx.field(converter=as_float_array, default=1.0)
+    tire_force_sign: Float[Array, ""] = eqx.field(converter=as_float_array, default=-1.0)
     g: Float[Array, ""] = eqx.field(converter=as_float_array, default=9.81)
     stroke_limit: Float[Array, ""] = eqx.field(converter=as_float_array, default=1.0)
     independent_tracks: bool = eqx.field(static=True, default=True)
     reciprocal_caster_torque: bool = eqx.field(static=True, default=False)
     roll_gravity_as_printed: bool = eqx.field(static=True, default=False)
     textbook_front_load: bool = eqx.field(static=True, default=False)
+    tire_liftoff: str = eqx.field(static=True, default="smooth")
 
     def __check_init__(self):
         owner = "ShimmyParams"
@@ -179,6 +192,15 @@ class ShimmyParams(eqx.Module):
                 np.isin(np.asarray(self.caster_sign), (-1.0, 1.0))):
             raise ValueError(f"{owner}: caster_sign must be +1 (eq 66) or -1 (eqs 70-71) "
                              f"(got caster_sign={np.asarray(self.caster_sign).tolist()!r})")
+
+        if is_concrete(self.tire_force_sign) and not np.all(
+                np.isin(np.asarray(self.tire_force_sign), (-1.0, 1.0))):
+            raise ValueError(f"{owner}: tire_force_sign must be -1 (F_Y = -MF, restoring) or +1 "
+                             f"(eq 74 as printed) (got "
+                             f"{np.asarray(self.tire_force_sign).tolist()!r})")
+        if self.tire_liftoff not in TIRE_LIFTOFF:
+            raise ValueError(f"{owner}: tire_liftoff must be one of {TIRE_LIFTOFF} "
+                             f"(got {self.tire_liftoff!r})")
 
     @classmethod
     def for_load(cls, load: str = "none", **overrides) -> ShimmyParams:

@@ -38,7 +38,7 @@ def iso8608_psd(n: Float[ArrayLike, "*s"], road_class: str = "B", n0: float = 0.
 
     ``G_q(n)``, with the shape of `n`.
     """
-    return _gq(road_class) * (as_float_array(n) / n0) ** -2
+    return road_class_gq(road_class) * (as_float_array(n) / n0) ** -2
 
 
 def stationary_variance(gq, n0, n00) -> Float[Array, ""]:
@@ -51,10 +51,21 @@ def stationary_variance(gq, n0, n00) -> Float[Array, ""]:
     return jnp.pi * n0**2 * gq / (2.0 * n00)
 
 
-def _gq(road_class: str) -> float:
-    if road_class not in ISO8608_GQ:
-        raise ValueError(f"road_class must be one of {''.join(ISO8608_GQ)} (got {road_class!r})")
-    return ISO8608_GQ[road_class]
+def road_class_gq(road_class) -> Float[Array, ""]:
+    """``G_q(n0)`` [m³] of an ISO 8608 road class, given as its letter ``"A"`` ... ``"H"``
+    (:data:`ISO8608_GQ`) or as its index ``k`` (0 = A, 1 = B, ... 7 = H; ``16e-6 · 4^k``, a
+    number that may be traced and vmapped, also fractional). Every function of the shimmy model
+    that takes a road class takes either spelling."""
+    if isinstance(road_class, str):
+        if road_class not in ISO8608_GQ:
+            raise ValueError(f"road_class must be one of {', '.join(ISO8608_GQ)} or a class "
+                             f"index 0-7 (got {road_class!r})")
+        return as_float_array(ISO8608_GQ[road_class])
+    k = jnp.asarray(road_class, dtype=jnp.result_type(float))
+    if is_concrete(k) and not np.all((np.asarray(k) >= 0) & (np.asarray(k) <= 7)):
+        raise ValueError(f"road_class index must be in [0, 7] (0 = A ... 7 = H; got "
+                         f"{np.asarray(k).tolist()!r})")
+    return ISO8608_GQ["A"] * 4.0**k
 
 
 class AbstractRoad(eqx.Module):
@@ -244,7 +255,7 @@ def random_road(
     **Arguments:**
 
     - `key`: a ``jax.random`` key; the same key gives the same road.
-    - `road_class`: ISO class ``"A"`` ... ``"H"`` (``G_q(n0)`` from :data:`ISO8608_GQ`).
+    - `road_class`: ISO class ``"A"`` ... ``"H"``, or its index 0-7 (:func:`road_class_gq`).
     - `params`: optional :class:`~memjax.models.shimmy.ShimmyParams` supplying the defaults of
       `speed` (v), `duration` (random_duration), `n0`, `n00` and `independent`
       (independent_tracks).
@@ -268,7 +279,7 @@ def random_road(
     n0 = defaults.n0 if n0 is None else as_float_array(n0)
     n00 = defaults.n00 if n00 is None else as_float_array(n00)
     independent = defaults.independent_tracks if independent is None else bool(independent)
-    gq = as_float_array(_gq(road_class) if gq is None else gq)
+    gq = road_class_gq(road_class) if gq is None else as_float_array(gq)
     dt = float(dt)
     if not (np.isfinite(dt) and dt > 0):
         raise ValueError(f"random_road: dt must be finite and > 0 (got dt={dt})")

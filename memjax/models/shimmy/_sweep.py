@@ -51,7 +51,7 @@ from ...engine import (
 from ._indicators import INDICATORS, indicator_signals, time_series
 from ._model import ROAD_SUBSTEPS, STROKE_CONSTRAINTS, ZW1, ZW2, integrated_system, strokes
 from ._params import SPRUNG_MASS, ShimmyParams
-from ._road import ISO8608_GQ, random_road
+from ._road import random_road, road_class_gq
 from ._tire import vertical_loads
 
 #: The member parameters :func:`shimmy_member` understands (one of each pair at most), with
@@ -59,13 +59,6 @@ from ._tire import vertical_loads
 PARAMETERS = ("load", "m_b", "speed", "road_class", "gq", "seed") + FluidMemInerter.GEOMETRY
 #: Outputs of :func:`shimmy_member`, besides the RMS of every indicator of :data:`INDICATORS`.
 EXTRA_OUTPUTS = ("peak_stroke", "liftoff_L", "liftoff_R", "t_final", "status")
-
-
-def road_class_gq(road_class):
-    """``G_q(n0) = 16e-6 · 4^k`` [m³] of ISO 8608 class index ``k`` (0 = A, 1 = B, ... 7 = H),
-    a numeric (traceable, vmappable) form of :data:`~memjax.models.shimmy.ISO8608_GQ`."""
-    k = jnp.asarray(road_class, dtype=float)
-    return ISO8608_GQ["A"] * 4.0**k
 
 
 def _one_of(member, a, b, default):
@@ -143,8 +136,9 @@ def shimmy_member(
     - `member`: ``{name: scalar}``, any of (missing ones take the defaults of `base`):
       ``load`` (load fraction, ``m_b = 600 + 360·load`` kg: 0, 0.5, 1 for the no, half and
       full load of Section 6.3) or ``m_b`` (sprung mass [kg]); ``speed`` [m/s];
-      ``road_class`` (ISO 8608 class index, 0 = A, 1 = B, ...; default 1; a float is allowed,
-      ``G_q = 16e-6·4^k``) or ``gq`` (``G_q(n0)`` [m³]); ``seed`` (integer; the same seed gives
+      ``road_class`` (ISO 8608 class: its letter ``"A"`` ... ``"H"`` or its index 0 = A,
+      1 = B, ...; default 1; in a sweep the index, which may be a float, ``G_q = 16e-6·4^k``;
+      see :func:`~memjax.models.shimmy.road_class_gq`) or ``gq`` (``G_q(n0)`` [m³]); ``seed`` (integer; the same seed gives
       the same road; default 0); the mem-inerter geometry ``D, d, r_h, P_h, w, rho``
       (Table 1 by default).
     - `adjoint`: diffrax adjoint for every :func:`memjax.simulate` call
@@ -171,17 +165,16 @@ def shimmy_member(
     ``0, save_dt, ..., duration``), ``peak_stroke`` (largest mem-inerter stroke of either side
     [m]), ``liftoff_L``, ``liftoff_R`` (fraction of the samples with no tire load, ``F_zi ≤ 0``),
     ``t_final`` (end of the run [s]) and ``status`` (0 ok; otherwise the first failure, e.g.
-    the stroke constraint ``x < w/2``; then only the samples before the failing solver step
-    count, since that step ends outside the model's domain).
+    the stroke constraint ``x < w/2``; then only the samples of the run's valid window count,
+    those before the first one outside the model's domain).
 
     **Near the stroke limit.** As ``x → w/2`` the inertance ``B(x) = (b0/2)(w − 2x)`` of the
     mem-inerter in series with the damper c4 vanishes, and so does the time constant
     ``B(x)/c4`` of its node: with the default equal steps of 0.5 ms it drops below the
     explicit solver's stability limit at about ``B ≈ 0.03 B(0)``, ``x ≈ 0.485 w`` (Table 1
-    device). A run integrated there amplifies rounding errors: with ``stroke_limit = 1`` the
-    batched and the unbatched program gave values up to 1.7e-2 apart on such runs of the
-    3 × 3 × 2 × 8 sweep of ``tests/test_shimmy_sweep.py``, against 1e-9 for the runs that
-    stayed below ``0.9·w/2``. Hence the default ``stroke_limit = 0.9``: such a run stops, with
+    device). A run integrated there amplifies rounding errors, so that a batched and an
+    unbatched program no longer agree on it (docs/performance.md has the measurement). Hence
+    the default ``stroke_limit = 0.9``: such a run stops, with
     the stroke status, where its integration is still resolved (``B ≥ 0.1 B(0)``, time constant
     at least 3 times the step's stability limit), and every value of the sweep is reproducible.
     """

@@ -33,6 +33,8 @@ from jaxtyping import Array, ArrayLike, Float
 from ...engine import as_float_array, check_nonnegative, check_positive
 
 _DEG_PER_RAD = 180.0 / jnp.pi
+#: The readings of the load that the Magic Formula sees (``ShimmyParams.tire_liftoff``).
+TIRE_LIFTOFF = ("smooth", "clip", "none")
 
 
 def smooth_positive_part(u: Float[ArrayLike, "*s"], width: Float[ArrayLike, ""]) -> Float[
@@ -120,21 +122,34 @@ class MagicFormula(eqx.Module):
         ba = b * as_float_array(alpha_deg)
         return d * jnp.sin(c * jnp.arctan((1.0 - e) * ba + e * jnp.arctan(ba)))
 
-    def lateral_force(self, alpha: Float[ArrayLike, "*s"], fz: Float[ArrayLike, "*s"]) -> Float[
+    def lateral_force(self, alpha: Float[ArrayLike, "*s"], fz: Float[ArrayLike, "*s"],
+                      sign: Float[ArrayLike, ""] = -1.0, liftoff: str = "smooth") -> Float[
             Array, "*s"]:
-        """Lateral tire force ``F_Y`` [N] entering eq 66, opposing the slip.
+        """Lateral tire force ``F_Y`` [N] entering eq 66.
 
         **Arguments:**
 
         - `alpha`: slip angle α [rad] (state of eq 78).
         - `fz`: vertical load ``F_z`` [N] (eq 76); may be ≤ 0 (lifted wheel).
+        - `sign`: −1 (default: the force opposes the slip) or +1 (eq 74 as printed); see
+          ``ShimmyParams.tire_force_sign``.
+        - `liftoff`: the load the formula sees, one of :data:`TIRE_LIFTOFF`: ``"smooth"``
+          (default, the smooth positive part ``F_z⁺``), ``"clip"`` (``max(F_z, 0)``) or
+          ``"none"`` (``F_z`` as it is); see ``ShimmyParams.tire_liftoff``.
 
         **Returns:**
 
-        ``F_Y = −MF(α·180/π, F_z⁺/1000)`` [N], zero for ``F_z ≤ 0``.
+        ``F_Y = sign · MF(α·180/π, F_z⁺/1000)`` [N]; zero for ``F_z ≤ 0`` unless `liftoff` is
+        ``"none"``.
         """
-        fz_kn = smooth_positive_part(as_float_array(fz) / 1000.0, self.liftoff_width)
-        return -self.shape(as_float_array(alpha) * _DEG_PER_RAD, fz_kn)
+        fz_kn = as_float_array(fz) / 1000.0
+        if liftoff == "smooth":
+            fz_kn = smooth_positive_part(fz_kn, self.liftoff_width)
+        elif liftoff == "clip":
+            fz_kn = jnp.maximum(fz_kn, 0.0)
+        elif liftoff != "none":
+            raise ValueError(f"liftoff must be one of {TIRE_LIFTOFF} (got {liftoff!r})")
+        return sign * self.shape(as_float_array(alpha) * _DEG_PER_RAD, fz_kn)
 
 
 def static_front_load(params) -> Float[Array, ""]:

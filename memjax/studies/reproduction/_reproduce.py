@@ -345,23 +345,39 @@ def _case_label(case: str) -> str:
     return f"Case ({case}): class {c['road_class']}, v = {c['v']:.0f} m/s, {load}{extra}"
 
 
-def _figure(path: Path, series: dict, title: str) -> Path:
+def _figure(path: Path, case: CaseResult, title: str) -> Path:
+    """The nine indicator signals of one case by both methods. A run that stopped is drawn up
+    to the end of the statistics window (:data:`STOP_MARGIN` before its stop: the tables'
+    window), a dotted line marks where it stopped, the title says why, and the part after the
+    window is shaded; a run that reached the end is drawn whole."""
     from matplotlib.figure import Figure  # no pyplot: no global backend state, Agg canvas
+
+    series = case.series
 
     fig = Figure(figsize=(13, 10), layout="constrained")
     axes = fig.subplots(3, 3, sharex=True)
     t = series["t"]
     styles = {"integrated": dict(color="tab:blue", lw=1.2, label="integrated Lagrangian"),
               "classical": dict(color="tab:red", lw=1.0, ls="--", label="Lagrangian (classical)")}
+    stops = {m: case.t_final[m] for m in METHODS if case.status[m] != 0}
     for ax, k, tag in zip(axes.flat, INDICATORS, "abcdefghi", strict=True):
         for m in METHODS:
-            ax.plot(t, series[m][k], **styles[m])
+            shown = t <= case.window_end if m in stops else np.ones(t.shape, bool)
+            ax.plot(t, np.where(shown, series[m][k], np.nan), **styles[m])
+        for m, t_stop in stops.items():
+            ax.axvline(t_stop, color=styles[m]["color"], lw=0.8, ls=":")
+        if stops:
+            ax.axvspan(case.window_end, t[-1], color="0.9", zorder=0)
         ax.set_title(f"({tag}) {LABELS[k]}")
         ax.set_ylabel(UNITS[k])
         ax.grid(alpha=0.3)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     axes.flat[0].legend(loc="best", fontsize=8)
+    if stops:
+        title += "\n" + "; ".join(f"{m} run stopped at t = {t_stop:.3f} s ({case.message[m]}), "
+                                   "dotted line" for m, t_stop in stops.items())
+        title += f"; statistics window [0, {case.window_end:.3f}] s, shaded after it"
     fig.suptitle(title)
 
     def write(tmp):
@@ -557,7 +573,7 @@ def reproduce(out="reproduce_out", quick: bool = False, progress: bool = True,
                  write_text(out / "table4.md", _markdown(
                      f"Table 4: PTP under the pulse of eq 79 (v = 10 m/s, {pulse_t:g} s)",
                      pulse, TABLE4, _load_label, "ptp")),
-                 _figure(out / "fig8_pulse_no_load.png", pulse["none"].series,
+                 _figure(out / "fig8_pulse_no_load.png", pulse["none"],
                          "Fig 8 style: pulse excitation, no load (memjax, default parameters)")]
         summary["table4"] = {k: _case_json(r) for k, r in pulse.items()}
         summary["table4_error_range"] = _error_range(pulse)
@@ -572,7 +588,7 @@ def reproduce(out="reproduce_out", quick: bool = False, progress: bool = True,
                  write_text(out / "table5.md", _markdown(
                      f"Table 5: RMS under the random road of eq 80 ({random_t:g} s, "
                      f"seed {seed})", rnd, paper5, _case_label, "rms")),
-                 _figure(out / "fig10_random_case2.png", rnd["2"].series,
+                 _figure(out / "fig10_random_case2.png", rnd["2"],
                          "Fig 10 style: random road, case (2) class B, 20 m/s, no load "
                          "(memjax, default parameters)")]
         summary["table5"] = {k: _case_json(r) for k, r in rnd.items()}
