@@ -139,8 +139,8 @@ def shimmy_member(
       ``road_class`` (ISO 8608 class: its letter ``"A"`` ... ``"H"`` or its index 0 = A,
       1 = B, ...; default 1; in a sweep the index, which may be a float, ``G_q = 16e-6·4^k``;
       see :func:`~memjax.models.shimmy.road_class_gq`) or ``gq`` (``G_q(n0)`` [m³]);
-      ``seed`` (integer; the same seed gives the same road; default 0); the mem-inerter geometry ``D, d, r_h, P_h, w, rho``
-      (Table 1 by default).
+      ``seed`` (integer; the same seed gives the same road; default 0); the mem-inerter
+      geometry ``D, d, r_h, P_h, w, rho`` (Table 1 by default).
     - `adjoint`: diffrax adjoint for every :func:`memjax.simulate` call
       (``diffrax.ForwardMode()`` for forward-mode derivatives; see
       :func:`memjax.studies.value_and_gradient`).
