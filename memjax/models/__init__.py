@@ -1,0 +1,1 @@
+"""Model-level variants of the paper's example systems."""

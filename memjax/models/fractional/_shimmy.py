@@ -1,0 +1,213 @@
+"""The shimmy model of paper Section 6 with a fractional damper in place of each damper c4
+(eq 65): ``f_i = c_α ᶜD^α d_i`` on the deflection ``d_i = z_si − z_b ∓ L_f θ_r`` (eq 15 with
+t_A = 0), built from the public pieces of :mod:`memjax.shimmy`.
+
+The integer-order model's L̄, the rest of its D̄ (c4 set to zero), its forces, slip-angle
+rates and stroke constraints are reused unchanged; the fractional dampers add their
+causal left-Caputo forces to Q (eq 58) and ``2 · damper.n_states`` kernel states to the slip
+angles. ``args = (params, road, damper)``, where ``damper`` is one
+:class:`~memjax.elements.FractionalMemDamper` used on both sides.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Mapping
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import memjax
+from memjax import elements, shimmy
+
+_ZB, _ZS1, _ZS2, _THR = (shimmy.COORDINATES.index(n) for n in ("z_b", "z_s1", "z_s2", "theta_r"))
+#: Slip angles of the integer-order model come first among the auxiliary states.
+_N_SLIP = 2
+
+
+def c4_deflections(params, x):
+    """Deflections ``z_si − z_b ∓ L_f θ_r`` (left −, right +) of the two dampers c4 (eq 65) of
+    coordinates (or their rates) `x`, shape ``(..., 9)`` -> ``(..., 2)``."""
+    lf = params.L_f
+    return jnp.stack([x[..., _ZS1] - x[..., _ZB] - lf * x[..., _THR],
+                      x[..., _ZS2] - x[..., _ZB] + lf * x[..., _THR]], axis=-1)
+
+
+def _split(state, args):
+    params, road, damper = args
+    # The integer-order model's functions see its own state (slip angles only) and its own
+    # args, with c4 = 0 so that its D̄ no longer contains the dampers the fractional ones replace.
+    base_state = memjax.State(x=state.x, v=state.v, aux=state.aux[:_N_SLIP], zeta=state.zeta)
+    base_args = (eqx.tree_at(lambda p: p.c4, params, jnp.zeros_like(params.c4)), road)
+    modes = state.aux[_N_SLIP:].reshape(2, damper.n_states)
+    return base_state, base_args, modes
+
+
+def _model(n_states):
+    base = shimmy.integrated_system()
+
+    def lagrangian(t, zeta, zeta_dot, args):
+        params, road, _ = args
+        return base.lagrangian(t, zeta, zeta_dot, (params, road))
+
+    def dissipation(t, zeta, zeta_dot, args):
+        params, road, _ = args
+        no_c4 = eqx.tree_at(lambda p: p.c4, params, jnp.zeros_like(params.c4))
+        return base.dissipation(t, zeta, zeta_dot, (no_c4, road))
+
+    def forces(t, state, args):
+        params, _, damper = args
+        base_state, base_args, modes = _split(state, args)
+        d, d_dot = c4_deflections(params, state.x), c4_deflections(params, state.v)
+        f = damper.force(modes, d, d_dot)
+        # Q = −(∂d/∂x)ᵀ f: the deflections are linear in the coordinates.
+        _, transpose = jax.vjp(lambda x: c4_deflections(params, x), state.x)
+        return base.forces(t, base_state, base_args) - transpose(f)[0]
+
+    def aux_rate(t, state, args):
+        params, _, damper = args
+        base_state, base_args, modes = _split(state, args)
+        rates = damper.state_rates(modes, c4_deflections(params, state.x))
+        return jnp.concatenate([base.aux_rate(t, base_state, base_args), rates.reshape(-1)])
+
+    def constraint(g):
+        def margin(t, state, args):
+            base_state, base_args, _ = _split(state, args)
+            return g(t, base_state, base_args)
+
+        return margin
+
+    return memjax.IntegratedLagrangian(
+        lagrangian, base.n_dof, dissipation=dissipation, forces=forces,
+        aux_rate=aux_rate, n_aux=_N_SLIP + 2 * n_states,
+        constraints={name: constraint(g) for name, g in base.constraints},
+        names=base.names, mass_structure=base.mass_structure)
+
+
+@functools.cache
+def shimmy_fractional_system(n_states: int) -> memjax.IntegratedLagrangian:
+    """The shimmy model with fractional dampers c4 of `n_states` kernel states each
+    (``damper.n_states``). The mass matrix is that of the integer-order model (damping does not
+    enter it), so its detected sparsity structure is reused. One object per `n_states`."""
+    return _model(n_states)
+
+
+def shimmy_fractional_initial_state(params, damper) -> memjax.State:
+    """Initial state: ``params.initial_coordinates()``, zero absements, zero kernel states
+    (the dampers' history starts at t = 0; their deflections are zero there)."""
+    x0, v0, aux0 = params.initial_coordinates()
+    system = shimmy_fractional_system(damper.n_states)
+    return system.initial_state(x0, v0, jnp.concatenate(
+        [jnp.asarray(aux0, float), damper.initial_states((2,)).reshape(-1)]))
+
+
+#: Member parameters of :func:`shimmy_fractional_member`.
+PARAMETERS = ("alpha", "c", "load", "speed", "road_class", "seed")
+
+
+def fractional_damper(alpha, c, *, max_rate: float, min_rate: float = 1e-3,
+                      spacing: float = 0.5) -> elements.FractionalMemDamper:
+    """The linear fractional damper ``f = c ᶜD^α d`` used for c4 (c in N·s^α/m)."""
+    return elements.FractionalMemDamper(elements.LinearDamper(c), alpha, min_rate=min_rate,
+                                        max_rate=max_rate, spacing=spacing)
+
+
+def shimmy_fractional_member(
+    member: Mapping,
+    adjoint: diffrax.AbstractAdjoint | None = None,
+    *,
+    duration: float = 1.0,
+    road_dt: float = 1e-3,
+    save_dt: float = 1e-3,
+    substeps: int = 2,
+    base: shimmy.ShimmyParams | None = None,
+    stroke_limit: float = shimmy.SWEEP_STROKE_LIMIT,
+    min_rate: float = 1e-3,
+    max_rate: float | None = None,
+    spacing: float = 0.5,
+) -> dict:
+    """One random-road run (eq 80) of the shimmy model with fractional dampers c4, reduced to the
+    RMS of the Table 5 indicators: a sweep member for :func:`memjax.sweep.run_sweep` with α as
+    a swept parameter, and (with `adjoint`) a function for :func:`memjax.sweep.gradient`.
+
+    One :func:`memjax.simulate` call over the whole `duration` with equal Tsit5 steps of
+    ``road_dt/substeps`` (memory O(duration/save_dt); keep `duration` short or use few members
+    per chunk).
+
+    **Arguments:**
+
+    - `member`: ``{name: scalar}``, any of ``alpha`` (order, default 0.5), ``c`` (c_α
+      [N·s^α/m], default ``base.c4``), ``load`` (0 no, 1 full load; default 0.5), ``speed``
+      [m/s] (default ``base.v``), ``road_class`` (ISO 8608 index, 1 = B, default 1),
+      ``seed`` (default 0).
+    - `adjoint`: diffrax adjoint for :func:`memjax.simulate`.
+    - `duration`, `road_dt`, `save_dt`, `substeps`: horizon, road grid, indicator sampling [s],
+      equal solver steps per road interval.
+    - `base`: :class:`~memjax.shimmy.ShimmyParams` for everything else.
+    - `stroke_limit`: stop when a mem-inerter stroke reaches ``stroke_limit·w/2``.
+    - `min_rate`, `max_rate`, `spacing`: the dampers' rate grid (default `max_rate`: two over
+      the step, the largest rate the explicit steps integrate stably with margin).
+
+    **Returns:**
+
+    ``{name: RMS}`` for each of :data:`memjax.shimmy.INDICATORS`, plus ``t_final`` and
+    ``status`` (0 ok).
+    """
+    unknown = sorted(set(member) - set(PARAMETERS))
+    if unknown:
+        raise ValueError(f"unknown member parameters {unknown}; shimmy_fractional_member "
+                         f"understands {list(PARAMETERS)}")
+    base = shimmy.ShimmyParams() if base is None else base
+    n_steps = int(round(duration / road_dt)) * int(substeps)
+    step = duration / n_steps
+    max_rate = 2.0 / step if max_rate is None else max_rate
+    load = jnp.asarray(member.get("load", 0.5), float)
+    m_b = shimmy.SPRUNG_MASS["none"] + (shimmy.SPRUNG_MASS["full"]
+                                        - shimmy.SPRUNG_MASS["none"]) * load
+    speed = jnp.asarray(member.get("speed", base.v), float)
+    params = eqx.tree_at(lambda p: (p.m_b, p.v, p.stroke_limit), base,
+                         (m_b, speed, jnp.asarray(stroke_limit, float)))
+    gq = shimmy.ISO8608_GQ["A"] * 4.0 ** jnp.asarray(member.get("road_class", 1.0), float)
+    seed = jnp.asarray(member.get("seed", 0))
+    seed = seed if jnp.issubdtype(seed.dtype, jnp.integer) else seed.astype(int)
+    road = shimmy.random_road(jax.random.key(seed), params=params, speed=speed, gq=gq,
+                              duration=duration, dt=road_dt)
+    damper = fractional_damper(member.get("alpha", 0.5), member.get("c", base.c4),
+                               max_rate=max_rate, min_rate=min_rate, spacing=spacing)
+    system = shimmy_fractional_system(damper.n_states)
+    state0 = shimmy_fractional_initial_state(params, damper)
+    ts = jnp.asarray(save_dt * np.arange(int(round(duration / save_dt)) + 1))
+    sol = memjax.simulate(system, state0, (params, road, damper), t1=duration, ts=ts,
+                          steps=n_steps, adjoint=adjoint)
+    series = shimmy.time_series(sol, params, road)
+    out = {name: shimmy.rms(series[name], sol.valid) for name in shimmy.INDICATORS}
+    out.update(t_final=sol.t_final, status=sol.status)
+    return out
+
+
+def shimmy_alpha_sensitivity(member: Mapping, **kwargs) -> dict:
+    """``d(RMS indicator)/dα`` of :func:`shimmy_fractional_member` for every indicator, from one
+    forward-mode pass (``jax.jvp`` with ``diffrax.ForwardMode()``); exact derivatives of the
+    fixed-step discrete solution.
+
+    **Arguments:**
+
+    - `member`: as :func:`shimmy_fractional_member` (``alpha`` default 0.5).
+    - `kwargs`: passed to :func:`shimmy_fractional_member`.
+
+    **Returns:**
+
+    ``{name: (value, d value/dα)}`` for each of :data:`memjax.shimmy.INDICATORS`.
+    """
+    rest = {k: v for k, v in member.items() if k != "alpha"}
+    alpha = jnp.asarray(member.get("alpha", 0.5), float)
+
+    def indicators(a):
+        out = shimmy_fractional_member({**rest, "alpha": a}, diffrax.ForwardMode(), **kwargs)
+        return {name: out[name] for name in shimmy.INDICATORS}
+
+    values, tangents = jax.jvp(indicators, (alpha,), (jnp.ones_like(alpha),))
+    return {name: (values[name], tangents[name]) for name in values}
