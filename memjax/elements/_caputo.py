@@ -5,7 +5,9 @@
 - The diffusive (sum-of-exponentials) representation (:class:`CaputoKernel`): the power-law
   kernel ``t^(-α)/Γ(1−α)`` of eq 15 written as an integral of decaying exponentials,
   discretised on a geometric grid of rates. The history is then carried by a few dozen
-  first-order states that a diffrax solver integrates like any other state.
+  first-order states that a diffrax solver integrates like any other state
+  (:func:`kernel_relaxation` for the scalar test equation; the fractional elements in a
+  model). The same kernel also gives the fast L1 scheme of :mod:`memjax.elements._fast_l1`.
 
 For 0 < α < 1 (n = 1 in eq 15) the left Caputo derivative of a signal ``x`` is the fractional
 integral of order ``1 − α`` of its rate, ``ᶜD^α x = I^(1−α) ẋ`` with
@@ -284,8 +286,9 @@ def kernel_relaxation(kernel: CaputoKernel, lam: Float[ArrayLike, ""],
 
     - `kernel`: the :class:`CaputoKernel` (its α and rate grid).
     - `lam`: λ; `times`: save times (starting at 0); `y0`: initial value.
-    - `solver`: a diffrax solver (default ``Kvaerno5()``: the fastest rates are stiff).
-    - `rtol`, `atol`: tolerances of the adaptive step (ignored with `steps`).
+    - `solver`: a diffrax solver (default ``Kvaerno5()``: the fastest rates are stiff; with
+      `steps`, its chord iteration stops at `rtol`/`atol`).
+    - `rtol`, `atol`: tolerances of the adaptive step (with `steps`: of the implicit stages).
     - `steps`: if given, this many equal steps instead.
     - `max_steps`: step limit of an adaptive run.
 
@@ -306,12 +309,19 @@ def kernel_relaxation(kernel: CaputoKernel, lam: Float[ArrayLike, ""],
     t0, t1 = times[0], times[-1]
     if steps is None:
         controller, dt0 = diffrax.PIDController(rtol=rtol, atol=atol), 1e-8
+        solver = diffrax.Kvaerno5() if solver is None else solver
     else:
         controller, dt0 = diffrax.ConstantStepSize(), (t1 - t0) / steps
         max_steps = steps
+        if solver is None:
+            # With fixed steps diffrax needs the implicit stages' own tolerances; the system
+            # is linear, so the chord iteration is exact after one update.
+            import optimistix
+
+            solver = diffrax.Kvaerno5(root_finder=diffrax.VeryChord(
+                rtol=rtol, atol=atol, norm=optimistix.max_norm))
     state0 = (jnp.asarray(y0, float), jnp.zeros(kernel.n_states))
-    sol = diffrax.diffeqsolve(diffrax.ODETerm(rhs), diffrax.Kvaerno5() if solver is None
-                              else solver, t0, t1, dt0, state0,
+    sol = diffrax.diffeqsolve(diffrax.ODETerm(rhs), solver, t0, t1, dt0, state0,
                               saveat=diffrax.SaveAt(ts=times), stepsize_controller=controller,
                               max_steps=max_steps)
     return sol.ys[0]

@@ -78,6 +78,23 @@ def test_sum_of_exponentials_matches_mittag_leffler():
         assert np.max(np.abs(y / ref - 1)) < 1e-4, alpha
 
 
+def test_fast_l1_equals_l1_up_to_the_kernel_error():
+    # The fast L1 scheme is the L1 discretisation with the history kernel from the default
+    # sum of exponentials: on a uniform mesh (steps 5e-3 s >> 1/max_rate) it stays within
+    # 1e-4 relative of L1 for the relaxation solution (measured 4.1e-5 at α = 0.3, 1.3e-6 at
+    # α = 0.9) and within 1e-4 (absolute, |D^α sin| <= 1) for the derivative of sin t.
+    mesh = np.linspace(0.0, 10.0, 2001)
+    for alpha in ALPHAS:
+        kernel = elements.CaputoKernel(alpha)
+        fast = elements.l1_fast_relaxation(kernel, 1.0, mesh)
+        exact = elements.l1_relaxation(alpha, 1.0, mesh)
+        assert np.max(np.abs(fast / exact - 1)) < 1e-4, alpha
+        signal = np.sin(mesh)
+        gap = elements.caputo_l1_fast(signal, mesh, kernel) - elements.caputo_l1(signal, mesh,
+                                                                                 alpha)
+        assert np.max(np.abs(gap)) < 1e-4, alpha
+
+
 def test_kernel_integer_limit_and_weight_derivatives():
     # At α = 1 the representation is the identity I^0 u = u, exactly.
     kernel = elements.CaputoKernel(1.0)
