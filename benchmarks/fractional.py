@@ -4,8 +4,8 @@
    the exact-history L1 scheme (:func:`memjax.elements.l1_relaxation`, O(N²)); the fast L1
    scheme with the default :class:`memjax.elements.CaputoKernel`
    (:func:`memjax.elements.l1_fast_relaxation`, O(N · 52)); and the kernel as ODE states in
-   diffrax (:func:`memjax.elements.kernel_relaxation`, Kvaerno5, N fixed steps and adaptive
-   with rtol 1e-10). Errors relative to the Mittag-Leffler solution at t = 0.1, 0.2, ..., 10;
+   diffrax (:func:`memjax.elements.kernel_relaxation`, Kvaerno5, adaptive, rtol 1e-10).
+   Errors relative to the Mittag-Leffler solution at t = 0.1, 0.2, ..., 10;
    wall times after compilation (best of 3).
 2. The cost of a fractional element in a batched shimmy run: :func:`memjax.simulate_batch` of
    the integer-order model and of the model with fractional dampers c4
@@ -57,8 +57,6 @@ def relaxation(n_steps):
     t_eval = np.linspace(0.0, 10.0, 101)
     mesh = np.linspace(0.0, 10.0, n_steps + 1)
     every = n_steps // 100
-    fixed = jax.jit(lambda a: elements.kernel_relaxation(
-        elements.CaputoKernel(a), 1.0, jnp.asarray(mesh), steps=n_steps))
     adaptive = jax.jit(lambda a: elements.kernel_relaxation(
         elements.CaputoKernel(a), 1.0, jnp.asarray(t_eval)))
     rows = []
@@ -67,23 +65,18 @@ def relaxation(n_steps):
         kernel = elements.CaputoKernel(alpha)
         y_l1 = np.asarray(elements.l1_relaxation(alpha, 1.0, mesh))
         y_fast = np.asarray(elements.l1_fast_relaxation(kernel, 1.0, mesh))
-        y_fixed = np.asarray(fixed(alpha))[::every]
         y_adaptive = np.asarray(adaptive(alpha))
         t_l1 = best_of(lambda a=alpha: elements.l1_relaxation(a, 1.0, mesh))
         t_fast = best_of(lambda k=kernel: elements.l1_fast_relaxation(k, 1.0, mesh))
-        t_fixed = best_of(lambda a=alpha: fixed(a))
         t_adaptive = best_of(lambda a=alpha: adaptive(a))
         rows.append({
             "alpha": alpha,
             "l1_max_rel_error": float(np.max(np.abs(y_l1[::every][1:] / ref - 1))),
             "fast_l1_max_rel_error": float(np.max(np.abs(y_fast[::every][1:] / ref - 1))),
             "fast_l1_max_rel_diff_from_l1": float(np.max(np.abs(y_fast / y_l1 - 1))),
-            "ode_fixed_max_rel_error": float(np.max(np.abs(y_fixed[1:] / ref - 1))),
             "ode_adaptive_max_rel_error": float(np.max(np.abs(y_adaptive[1:] / ref - 1))),
-            "l1_seconds": t_l1, "fast_l1_seconds": t_fast, "ode_fixed_seconds": t_fixed,
-            "ode_adaptive_seconds": t_adaptive,
+            "l1_seconds": t_l1, "fast_l1_seconds": t_fast, "ode_adaptive_seconds": t_adaptive,
             "speedup_fast_l1_over_l1": t_l1 / t_fast,
-            "speedup_ode_fixed_over_l1": t_l1 / t_fixed,
             "speedup_ode_adaptive_over_l1": t_l1 / t_adaptive,
         })
         print(rows[-1], flush=True)

@@ -138,10 +138,9 @@ def l1_relaxation(alpha: Float[ArrayLike, ""], lam: Float[ArrayLike, ""],
 
 
 #: Default rate grid of :class:`CaputoKernel` [1/s]: rates from 1e-5 to 1e6, 2 per e-fold
-#: (51 exponentials plus one integrator state). With these the relaxation test
-#: ``ᶜD^α y = −y`` stays within 5e-5 relative of the Mittag-Leffler solution on [0, 10] for
-#: α = 0.3 ... 0.9 (``tests/elements/test_fractional.py``); rates up to 1e6 need an implicit
-#: solver or steps below about 2e-6 s.
+#: (51 exponentials plus one integrator state): chosen so that the relaxation test
+#: ``ᶜD^α y = −y`` meets 1e-4 relative on [0, 10] for α = 0.3 ... 0.9 (the accuracy found is
+#: in docs/fractional.md). Rates up to 1e6 need an implicit solver or steps below about 2e-6 s.
 MIN_RATE, MAX_RATE, SPACING = 1e-5, 1e6, 0.5
 
 
@@ -276,7 +275,7 @@ class CaputoKernel(eqx.Module):
 def kernel_relaxation(kernel: CaputoKernel, lam: Float[ArrayLike, ""],
                       times: Float[ArrayLike, " T"], y0: Float[ArrayLike, ""] = 1.0, *,
                       solver=None, rtol: float = 1e-10, atol: float = 1e-12,
-                      steps: int | None = None, max_steps: int = 100_000) -> Float[Array, " T"]:
+                      max_steps: int = 100_000) -> Float[Array, " T"]:
     """Solve ``ᶜD^α y = −λ y``, ``y(0) = y0`` with the sum-of-exponentials kernel, as an ODE for
     ``(y, φ)`` integrated by diffrax: :meth:`CaputoKernel.integral` of ``u = ẏ`` equals ``−λ y``,
     so ``ẏ = −(λ y + Σ w_j φ_j + w_0 φ_0)/w_∞`` and the states follow
@@ -286,10 +285,8 @@ def kernel_relaxation(kernel: CaputoKernel, lam: Float[ArrayLike, ""],
 
     - `kernel`: the :class:`CaputoKernel` (its α and rate grid).
     - `lam`: λ; `times`: save times (starting at 0); `y0`: initial value.
-    - `solver`: a diffrax solver (default ``Kvaerno5()``: the fastest rates are stiff; with
-      `steps`, its chord iteration stops at `rtol`/`atol`).
-    - `rtol`, `atol`: tolerances of the adaptive step (with `steps`: of the implicit stages).
-    - `steps`: if given, this many equal steps instead.
+    - `solver`: a diffrax solver (default ``Kvaerno5()``: the fastest rates are stiff).
+    - `rtol`, `atol`: tolerances of the adaptive step.
     - `max_steps`: step limit of an adaptive run.
 
     **Returns:**
@@ -307,21 +304,12 @@ def kernel_relaxation(kernel: CaputoKernel, lam: Float[ArrayLike, ""],
         return y_dot, kernel.mode_rates(phi, y_dot)
 
     t0, t1 = times[0], times[-1]
-    if steps is None:
-        controller, dt0 = diffrax.PIDController(rtol=rtol, atol=atol), 1e-8
-        solver = diffrax.Kvaerno5() if solver is None else solver
-    else:
-        controller, dt0 = diffrax.ConstantStepSize(), (t1 - t0) / steps
-        max_steps = steps
-        if solver is None:
-            # With fixed steps diffrax needs the implicit stages' own tolerances; the system
-            # is linear, so the chord iteration is exact after one update.
-            import optimistix
-
-            solver = diffrax.Kvaerno5(root_finder=diffrax.VeryChord(
-                rtol=rtol, atol=atol, norm=optimistix.max_norm))
+    # Adaptive only: equal Kvaerno5 steps with a chord root finder reported a diverged
+    # nonlinear solve at 10⁴ steps on [0, 10]; for equal steps use l1_fast_relaxation.
+    controller = diffrax.PIDController(rtol=rtol, atol=atol)
+    solver = diffrax.Kvaerno5() if solver is None else solver
     state0 = (jnp.asarray(y0, float), jnp.zeros(kernel.n_states))
-    sol = diffrax.diffeqsolve(diffrax.ODETerm(rhs), solver, t0, t1, dt0, state0,
+    sol = diffrax.diffeqsolve(diffrax.ODETerm(rhs), solver, t0, t1, 1e-8, state0,
                               saveat=diffrax.SaveAt(ts=times), stepsize_controller=controller,
                               max_steps=max_steps)
     return sol.ys[0]

@@ -66,3 +66,19 @@ def test_shimmy_alpha_sensitivity_matches_central_differences():
             assert abs(derivative / fd - 1) < 1e-5, (name, float(derivative), float(fd))
             checked += 1
     assert checked >= 5
+
+
+@pytest.mark.slow
+def test_docs_example_runs():
+    # The usage example of docs/fractional.md runs as printed (so that it does not rot), and
+    # its α-derivative is finite and non-zero. Slow tier like the notebooks (about 10-20 s,
+    # most of it compiling the reverse pass).
+    import pathlib
+    import re
+
+    text = (pathlib.Path(__file__).resolve().parents[2] / "docs" / "fractional.md").read_text()
+    code = re.search(r"```python\n(.*?)```", text, re.S).group(1)
+    namespace = {}
+    exec(compile(code.replace("print(", "_ = ("), "docs/fractional.md", "exec"), namespace)
+    value, derivative = namespace["peak"](0.5), namespace["jax"].grad(namespace["peak"])(0.5)
+    assert np.isfinite(value) and np.isfinite(derivative) and derivative != 0.0
