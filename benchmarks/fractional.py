@@ -34,8 +34,8 @@ import jax.numpy as jnp
 import numpy as np
 
 import memjax
-from memjax import elements, shimmy
-from memjax.models import fractional
+from memjax import elements
+from memjax.models import fractional, shimmy
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "elements"))
 from fractional_reference import mittag_leffler  # noqa: E402

@@ -16,13 +16,24 @@ The layers, each using only the public names of those below it:
 ``import memjax`` loads the engine and the elements; ``memjax.models`` and ``memjax.studies``
 load on first use (the studies bring xarray, optax and tqdm).
 
-Importing memjax enables float64 in JAX (``jax_enable_x64``), loudly documented here because
-it is global: the method's accuracy claims are float64 claims.
+Importing memjax changes two global settings of JAX, loudly documented here because they are
+global:
+
+- it enables float64 (``jax_enable_x64``): the method's accuracy claims are float64 claims;
+- on a CPU, unless you set ``XLA_FLAGS`` with ``--xla_force_host_platform_device_count``
+  yourself (or set ``MEMJAX_CPU_LAYOUT=off``), it adds to ``XLA_FLAGS`` one single-threaded
+  XLA CPU device per core, the layout in which batches and sweeps run on every core
+  (:func:`memjax._devices.default_cpu_layout`; docs/performance.md). It takes effect only if
+  JAX's backend has not started yet, so import memjax before your first JAX computation.
 """
 
 import importlib as _importlib
 
-import jax as _jax
+from ._devices import default_cpu_layout as _default_cpu_layout
+
+_default_cpu_layout()
+
+import jax as _jax  # noqa: E402
 
 _jax.config.update("jax_enable_x64", True)
 

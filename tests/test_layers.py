@@ -39,8 +39,14 @@ def _imports(source: str, module: str, is_package: bool):
 
 
 def _layer(name: str):
+    """The layer of a module name: ``memjax.<layer>....``; the package's face (``memjax``
+    and its private top-level modules, such as ``memjax._devices``) counts as the engine."""
     parts = name.split(".")
-    return parts[1] if len(parts) > 1 and parts[0] == "memjax" else None
+    if parts[0] != "memjax":
+        return None
+    if len(parts) == 1 or (len(parts) == 2 and parts[1].startswith("_")):
+        return "engine"
+    return parts[1]
 
 
 def _private_parts(name: str, names=()):
@@ -65,8 +71,6 @@ def test_layers_use_each_others_public_api_only():
     for path in sorted(PACKAGE.rglob("*.py")):
         module = _module_name(path)
         own = _layer(module)
-        if own is None:  # memjax/__init__.py: the package's face, re-exports the engine
-            own = "engine"
         bad += _violations_of(path.read_text(), module, path.name == "__init__.py", own)
     assert not bad, "\n".join(bad)
 

@@ -14,8 +14,8 @@ import pytest
 from fractional_reference import mittag_leffler, ml_integral, ml_series
 
 import memjax
-from memjax import elements, sweep
-from memjax.models import fractional
+from memjax import elements, studies
+from memjax.models import examples, fractional
 
 ALPHAS = (0.3, 0.5, 0.7, 0.9)
 
@@ -170,7 +170,7 @@ def test_fractional_spring_is_a_fractional_integral_of_displacement():
 def test_figure4_alpha_to_one_recovers_the_integer_damper():
     # α = 1: the fractional Figure 4 system is the integer-order one; the two formulations
     # differ (damper in Q instead of D̄) only by the Tsit5 truncation error.
-    integer = sweep.figure4_member({})
+    integer = examples.figure4_member({})
     one = fractional.figure4_fractional_member({"alpha": 1.0})
     for name in ("ptp_x", "rms_acc", "peak_stroke"):
         assert abs(one[name] / integer[name] - 1) < 1e-12
@@ -214,7 +214,7 @@ def test_figure4_derivatives_match_central_differences():
     def fn(params, adjoint):
         return fractional.figure4_fractional_member(params, adjoint)["rms_acc"]
 
-    grads = sweep.gradient(fn, point)
+    grads = studies.gradient(fn, point)
     for name, value in point.items():
         h = 1e-4 * value
         up = fn({**point, name: value + h}, None)

@@ -7,22 +7,22 @@ References: the integer-order members (α = 1), direct member calls, central dif
 import numpy as np
 import pytest
 
-from memjax import shimmy, sweep
-from memjax.models import fractional
+from memjax import studies
+from memjax.models import examples, fractional, shimmy
 
 
 def test_figure4_alpha_sweep():
     # α as a swept parameter: run_sweep (vmapped chunks) gives the member's own values to
     # rounding (1e-12), and α = 1 is the integer-order Figure 4 member.
     alphas = [0.3, 0.5, 0.7, 0.9, 1.0]
-    ds = sweep.run_sweep(fractional.figure4_fractional_member, sweep.Grid(alpha=alphas),
+    ds = studies.run_sweep(fractional.figure4_fractional_member, studies.Grid(alpha=alphas),
                          chunk_size=5, progress=False)
     assert not ds["failed"].values.any()
     for alpha in alphas:
         direct = fractional.figure4_fractional_member({"alpha": alpha})
         np.testing.assert_allclose(ds["rms_acc"].sel(alpha=alpha), direct["rms_acc"],
                                    rtol=1e-12)
-    integer = sweep.figure4_member({})
+    integer = examples.figure4_member({})
     np.testing.assert_allclose(ds["rms_acc"].sel(alpha=1.0), integer["rms_acc"], rtol=1e-12)
     # A lower order makes the damper stiffer-like and less dissipative at this frequency: the
     # response differs by more than the scheme's accuracy (a test that could fail).
@@ -38,9 +38,9 @@ def test_shimmy_alpha_sweep_and_integer_limit():
     # α swept through run_sweep; α = 1 equals the integer-order shimmy member on the same road
     # and steps (one segment) to 1e-9 relative (the two formulations, c4 in D̄ or in Q, differ
     # by the Tsit5 truncation error only).
-    ds = sweep.run_sweep(
+    ds = studies.run_sweep(
         lambda m: fractional.shimmy_fractional_member(m, duration=DURATION),
-        sweep.Cases([{**MEMBER, "alpha": a} for a in (0.5, 1.0)]), chunk_size=2,
+        studies.Cases([{**MEMBER, "alpha": a} for a in (0.5, 1.0)]), chunk_size=2,
         progress=False)
     assert not ds["failed"].values.any()
     integer = shimmy.shimmy_member(MEMBER, duration=DURATION, segment=DURATION)

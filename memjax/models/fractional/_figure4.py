@@ -9,11 +9,12 @@ from collections.abc import Mapping
 import jax.numpy as jnp
 
 import memjax
-from memjax import elements, sweep
+from memjax import elements
+from memjax.models import examples
 
-#: Default member parameters: those of :data:`memjax.sweep.FIGURE4_DEFAULTS`, with the damper
-#: coefficient ``c`` read as ``c_α`` [N·s^α/m], and the order α.
-FIGURE4_FRACTIONAL_DEFAULTS = {**sweep.FIGURE4_DEFAULTS, "alpha": 0.5}
+#: Default member parameters: those of :data:`memjax.models.examples.FIGURE4_DEFAULTS`, with
+#: the damper coefficient ``c`` read as ``c_α`` [N·s^α/m], and the order α.
+FIGURE4_FRACTIONAL_DEFAULTS = {**examples.FIGURE4_DEFAULTS, "alpha": 0.5}
 GEOMETRY = ("D", "d", "r_h", "P_h", "w", "rho")
 
 
@@ -31,12 +32,13 @@ def _state_rates(t, state, args):
 def figure4_fractional_system(n_states: int) -> memjax.IntegratedLagrangian:
     """The Figure 4 system with a :class:`~memjax.elements.FractionalMemDamper` of `n_states`
     auxiliary states (``damper.n_states``): L̄ of eq 43 (the same function as
-    :data:`memjax.sweep.FIGURE4`), no D̄, the damper's causal left-Caputo force as generalised
-    force Q (eq 58), its kernel states as auxiliary states, the stroke constraint x < w/2.
+    :data:`memjax.models.examples.FIGURE4`), no D̄, the damper's causal left-Caputo force as
+    generalised force Q (eq 58), its kernel states as auxiliary states, the stroke constraint
+    x < w/2.
     ``args = {"device", "mass", "k", "damper"}``; one object (and one compiled program) per
     `n_states`.
     """
-    base = sweep.FIGURE4
+    base = examples.FIGURE4
     return memjax.IntegratedLagrangian(base.lagrangian, 1, forces=_forces,
                                        aux_rate=_state_rates, n_aux=n_states,
                                        constraints=dict(base.constraints))
@@ -58,7 +60,7 @@ def figure4_fractional_response(device, mass, k, damper, v0, adjoint=None, *, t1
     **Returns:**
 
     ``{"ptp_x", "rms_acc", "peak_stroke", "t_final", "status"}`` as
-    :func:`memjax.sweep.figure4_response`.
+    :func:`memjax.models.examples.figure4_response`.
     """
     system = figure4_fractional_system(damper.n_states)
     args = {"device": device, "mass": mass, "k": k, "damper": damper}
@@ -67,7 +69,7 @@ def figure4_fractional_response(device, mass, k, damper, v0, adjoint=None, *, t1
     ts = jnp.linspace(0.0, t1, n_save)
     sol = memjax.simulate(system, state0, args, t1=t1, ts=ts, steps=steps, adjoint=adjoint)
     x, acc, valid = sol.state.x[:, 0], sol.accelerations[:, 0], sol.valid
-    out = {"ptp_x": sweep.masked_ptp(x, valid), "rms_acc": sweep.masked_rms(acc, valid),
+    out = {"ptp_x": memjax.masked_ptp(x, valid), "rms_acc": memjax.masked_rms(acc, valid),
            "peak_stroke": jnp.max(jnp.where(valid, x, -jnp.inf)), "t_final": sol.t_final,
            "status": sol.status}
     if solution:
@@ -79,8 +81,8 @@ def figure4_fractional_member(params: Mapping, adjoint=None, *, t1: float = 2.0,
                               steps: int = 400, n_save: int = 101, min_rate: float = 1e-3,
                               max_rate: float | None = None, spacing: float = 0.5) -> dict:
     """:func:`figure4_fractional_response` of a parameter dict: a sweep member for
-    :func:`memjax.sweep.run_sweep` (α in a :class:`memjax.sweep.Grid`) and, with `adjoint`, a
-    function for :func:`memjax.sweep.value_and_gradient`.
+    :func:`memjax.studies.run_sweep` (α in a :class:`memjax.studies.Grid`) and, with `adjoint`, a
+    function for :func:`memjax.studies.value_and_gradient`.
 
     **Arguments:**
 

@@ -1,6 +1,6 @@
 """The shimmy model of paper Section 6 with a fractional damper in place of each damper c4
 (eq 65): ``f_i = c_α ᶜD^α d_i`` on the deflection ``d_i = z_si − z_b ∓ L_f θ_r`` (eq 15 with
-t_A = 0), built from the public pieces of :mod:`memjax.shimmy`.
+t_A = 0), built from the public pieces of :mod:`memjax.models.shimmy`.
 
 The integer-order model's L̄, the rest of its D̄ (c4 set to zero), its forces, slip-angle
 rates and stroke constraints are reused unchanged; the fractional dampers add their
@@ -21,7 +21,8 @@ import jax.numpy as jnp
 import numpy as np
 
 import memjax
-from memjax import elements, shimmy
+from memjax import elements
+from memjax.models import shimmy
 
 _ZB, _ZS1, _ZS2, _THR = (shimmy.COORDINATES.index(n) for n in ("z_b", "z_s1", "z_s2", "theta_r"))
 #: Slip angles of the integer-order model come first among the auxiliary states.
@@ -130,8 +131,8 @@ def shimmy_fractional_member(
     spacing: float = 0.5,
 ) -> dict:
     """One random-road run (eq 80) of the shimmy model with fractional dampers c4, reduced to the
-    RMS of the Table 5 indicators: a sweep member for :func:`memjax.sweep.run_sweep` with α as
-    a swept parameter, and (with `adjoint`) a function for :func:`memjax.sweep.gradient`.
+    RMS of the Table 5 indicators: a sweep member for :func:`memjax.studies.run_sweep` with α as
+    a swept parameter, and (with `adjoint`) a function for :func:`memjax.studies.gradient`.
 
     One :func:`memjax.simulate` call over the whole `duration` with equal Tsit5 steps of
     ``road_dt/substeps`` (memory O(duration/save_dt); keep `duration` short or use few members
@@ -146,14 +147,14 @@ def shimmy_fractional_member(
     - `adjoint`: diffrax adjoint for :func:`memjax.simulate`.
     - `duration`, `road_dt`, `save_dt`, `substeps`: horizon, road grid, indicator sampling [s],
       equal solver steps per road interval.
-    - `base`: :class:`~memjax.shimmy.ShimmyParams` for everything else.
+    - `base`: :class:`~memjax.models.shimmy.ShimmyParams` for everything else.
     - `stroke_limit`: stop when a mem-inerter stroke reaches ``stroke_limit·w/2``.
     - `min_rate`, `max_rate`, `spacing`: the dampers' rate grid (default `max_rate`: two over
       the step, the largest rate the explicit steps integrate stably with margin).
 
     **Returns:**
 
-    ``{name: RMS}`` for each of :data:`memjax.shimmy.INDICATORS`, plus ``t_final`` and
+    ``{name: RMS}`` for each of :data:`memjax.models.shimmy.INDICATORS`, plus ``t_final`` and
     ``status`` (0 ok).
     """
     unknown = sorted(set(member) - set(PARAMETERS))
@@ -183,7 +184,7 @@ def shimmy_fractional_member(
     sol = memjax.simulate(system, state0, (params, road, damper), t1=duration, ts=ts,
                           steps=n_steps, adjoint=adjoint)
     series = shimmy.time_series(sol, params, road)
-    out = {name: shimmy.rms(series[name], sol.valid) for name in shimmy.INDICATORS}
+    out = {name: memjax.masked_rms(series[name], sol.valid) for name in shimmy.INDICATORS}
     out.update(t_final=sol.t_final, status=sol.status)
     return out
 
@@ -200,7 +201,7 @@ def shimmy_alpha_sensitivity(member: Mapping, **kwargs) -> dict:
 
     **Returns:**
 
-    ``{name: (value, d value/dα)}`` for each of :data:`memjax.shimmy.INDICATORS`.
+    ``{name: (value, d value/dα)}`` for each of :data:`memjax.models.shimmy.INDICATORS`.
     """
     rest = {k: v for k, v in member.items() if k != "alpha"}
     alpha = jnp.asarray(member.get("alpha", 0.5), float)
