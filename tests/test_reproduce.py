@@ -16,16 +16,10 @@ import numpy as np
 import pytest
 
 from memjax.models.shimmy import INDICATORS, TABLE4
+from memjax.studies._atomic import write_json, write_text
+from memjax.studies.reproduction import CaseResult
 from memjax.studies.reproduction._calibrate import to_physical, to_unconstrained
-from memjax.studies.reproduction._reproduce import (
-    CaseResult,
-    _csv,
-    _load_label,
-    _markdown,
-    _status_note,
-    write_json,
-    write_text,
-)
+from memjax.studies.reproduction._report import _csv, _load_label, _markdown, _status_note
 
 
 def fake_case(name="none", status_i=0, t_final=5.0):
@@ -103,7 +97,7 @@ def test_calibration_parameterisation_bounds_and_inverse():
 @pytest.mark.slow
 def test_quick_reproduce_writes_everything(tmp_path):
     """``reproduce(quick=True)`` end to end (about 2 min: four programs to compile)."""
-    from memjax.studies.reproduction._reproduce import reproduce
+    from memjax.studies.reproduction import reproduce
 
     summary = reproduce(out=tmp_path, quick=True, progress=False)
     names = {"table4.csv", "table4.md", "table5.csv", "table5.md", "summary.json",

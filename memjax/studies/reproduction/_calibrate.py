@@ -47,7 +47,8 @@ from ...models.shimmy import (
     simulate_shimmy,
     system_for,
 )
-from ._reproduce import LABELS, LOADS, UNITS, pulse_cases, write_json, write_text
+from .._atomic import write_json, write_text
+from ._cases import LABELS, LOADS, UNITS, pulse_cases
 
 #: Adam learning rate on the unconstrained variables.
 LEARNING_RATE = 0.05

@@ -1,0 +1,236 @@
+"""Running the cases of the reproduction: both methods on the pulse (Table 4) and random-road
+(Table 5) cases, each set in one ``jax.vmap`` call per method, with the statistics taken over the
+window both runs reached.
+
+Each case is compared over the time both methods reached: if one run stops (e.g. the
+mem-inerter stroke limit), both statistics are taken over ``[0, t_stop − STOP_MARGIN]`` and the
+table says so; the run never crashes the job.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ...models.shimmy import (
+    INDICATORS,
+    TABLE5_CASES,
+    ShimmyParams,
+    indicator_values,
+    liftoff_fraction,
+    peak_stroke,
+    pulse_road,
+    random_road,
+    relative_error,
+    system_for,
+    time_series,
+)
+from ...models.shimmy import simulate_shimmy as _simulate_shimmy
+
+#: The load cases of Table 4, in order.
+LOADS = ("none", "half", "full")
+#: Conditions of the random-road runs: the four cases of Table 5 and the half load of Fig 13.
+RANDOM_CASES = {**{str(k): v for k, v in TABLE5_CASES.items()},
+                "3h": {"road_class": "B", "v": 30.0, "load": "half"}}
+#: Seed of the random roads (not given by the paper); all cases share it (see module docstring).
+ROAD_SEED = 0
+#: Save interval of all runs [s] (the statistics are taken over these samples).
+SAVE_DT = 1e-3
+#: Road seeds of the seed-median table of Table 5 (full run only): RMS errors over 10 s scatter
+#: from road to road, so the trends of Figs 11-13 are judged on the median over these roads.
+MEDIAN_SEEDS = tuple(range(8))
+#: When a run stops early, the statistics of both methods end this long before the stop [s].
+STOP_MARGIN = 0.01
+#: Horizons of ``--quick`` [s]: a smoke test, not a result.
+QUICK_PULSE_DURATION = 2.0
+QUICK_RANDOM_DURATION = 2.0
+
+UNITS = {"BA": "m/s²", "SWS_L": "m", "SWS_R": "m", "DTL_L": "kN", "DTL_R": "kN",
+         "theta1": "rad", "theta2": "rad", "theta3": "rad", "BRAA": "rad/s²"}
+LABELS = {"BA": "BA", "SWS_L": "SWS_L", "SWS_R": "SWS_R", "DTL_L": "DTL_L", "DTL_R": "DTL_R",
+          "theta1": "θ1", "theta2": "θ2", "theta3": "θ3", "BRAA": "BRAA"}
+METHODS = ("integrated", "classical")
+
+
+@dataclasses.dataclass(frozen=True)
+class CaseResult:
+    """Both methods on one case (numpy values, one batch member).
+
+    **Fields:**
+
+    - `name`: case label (``"none"``, ``"half"``, ``"full"`` or ``"1"`` ... ``"4"``, ``"3h"``).
+    - `statistic`: ``"ptp"`` or ``"rms"``.
+    - `integrated`, `classical`, `error`: ``{indicator: float}``; the relative error is
+      ``|classical − integrated| / |integrated|``.
+    - `status`, `message`, `t_final`: per method.
+    - `window_end`: end of the common window of the statistics [s]: ``t1``, or
+      :data:`STOP_MARGIN` before the earlier stop if a run stopped.
+    - `liftoff`: per method, fraction of samples in the window with ``F_z ≤ 0``,
+      ``(left, right)``.
+    - `peak_stroke`: per method, largest mem-inerter stroke in the window [m],
+      ``(left, right)``.
+    - `num_steps`: per method.
+    - `series`: ``{method: {indicator: (T,) array}}`` and ``"t"``, or ``None``.
+    """
+
+    name: str
+    statistic: str
+    integrated: dict
+    classical: dict
+    error: dict
+    status: dict
+    message: dict
+    t_final: dict
+    window_end: float
+    liftoff: dict
+    peak_stroke: dict
+    num_steps: dict
+    series: dict | None = None
+
+    @property
+    def ok(self) -> bool:
+        """Both methods reached the end of the run."""
+        return all(code == 0 for code in self.status.values())
+
+
+def _stack(trees):
+    return jax.tree.map(lambda *leaves: jnp.stack(leaves), *trees)
+
+
+@eqx.filter_jit
+def _run_batch(params, roads, ts, t1, method):
+    def one(p, road):
+        return _simulate_shimmy(p, road, method=method, t1=t1, ts=ts)
+
+    return jax.vmap(one)(params, roads)
+
+
+@eqx.filter_jit
+def _evaluate_batch(sol_i, sol_c, params, roads, statistic):
+    def one(si, sc, p, road):
+        end = jnp.minimum(si.t_final, sc.t_final)
+        # A stopped run's last step may have crossed the stroke limit, and the samples inside
+        # that step are interpolated from it: leave out the last STOP_MARGIN before the stop.
+        end = jnp.where((si.status == 0) & (sc.status == 0), end, end - STOP_MARGIN)
+        window = (jnp.zeros_like(end), end)
+        out = {"window_end": end}
+        for method, sol in (("integrated", si), ("classical", sc)):
+            out[method] = indicator_values(sol, p, road, statistic, window)
+            out[method + "_liftoff"] = liftoff_fraction(sol, p, road, window)
+            out[method + "_stroke"] = peak_stroke(sol, p, window)
+            out[method + "_series"] = time_series(sol, p, road)
+        return out
+
+    return jax.vmap(one)(sol_i, sol_c, params, roads)
+
+
+def run_cases(names, params, roads, *, t1: float, statistic: str, save_dt: float = SAVE_DT,
+              keep_series=(), on_method: Callable[[str], None] | None = None) -> dict:
+    """Run cases that share shapes with both methods, one ``jax.vmap`` call per method.
+
+    **Arguments:**
+
+    - `names`: case labels.
+    - `params`, `roads`: one :class:`ShimmyParams` and one road per case (same road type and
+      shapes, same static fields).
+    - `t1`: end time [s] (concrete).
+    - `statistic`: ``"ptp"`` or ``"rms"``.
+    - `save_dt`: save interval [s].
+    - `keep_series`: names of the cases whose time series are kept (for figures).
+    - `on_method`: called with the method name after each batched run (progress).
+
+    **Returns:**
+
+    ``{name: CaseResult}``.
+    """
+    for method in METHODS:
+        system_for(method)  # build (and cache) the systems outside any trace
+    ts = jnp.linspace(0.0, t1, int(round(t1 / save_dt)) + 1)
+    batch_params, batch_roads = _stack(params), _stack(roads)
+    sols = {}
+    for method in METHODS:
+        sols[method] = _run_batch(batch_params, batch_roads, ts, t1, method)
+        jax.block_until_ready(sols[method].status)
+        if on_method is not None:
+            on_method(method)
+    ev = jax.device_get(_evaluate_batch(sols["integrated"], sols["classical"], batch_params,
+                                        batch_roads, statistic))
+    codes = {m: np.asarray(jax.device_get(sols[m].status)) for m in METHODS}
+    t_final = {m: np.asarray(jax.device_get(sols[m].t_final)) for m in METHODS}
+    steps = {m: np.asarray(jax.device_get(sols[m].num_steps)) for m in METHODS}
+    messages = sols["integrated"].messages
+    results = {}
+    for i, name in enumerate(names):
+        vi = {k: float(ev["integrated"][k][i]) for k in INDICATORS}
+        vc = {k: float(ev["classical"][k][i]) for k in INDICATORS}
+        series = None
+        if name in keep_series:
+            series = {"t": np.asarray(ts)}
+            for m in METHODS:
+                series[m] = {k: np.asarray(ev[m + "_series"][k][i]) for k in INDICATORS}
+        results[name] = CaseResult(
+            name=name, statistic=statistic, integrated=vi, classical=vc,
+            error={k: float(relative_error(vc[k], vi[k])) for k in INDICATORS},
+            status={m: int(codes[m][i]) for m in METHODS},
+            message={m: messages[int(codes[m][i])] for m in METHODS},
+            t_final={m: float(t_final[m][i]) for m in METHODS},
+            window_end=float(ev["window_end"][i]),
+            liftoff={m: [float(x) for x in ev[m + "_liftoff"][i]] for m in METHODS},
+            peak_stroke={m: [float(x) for x in ev[m + "_stroke"][i]] for m in METHODS},
+            num_steps={m: int(steps[m][i]) for m in METHODS}, series=series)
+    return results
+
+
+def pulse_cases(*, duration: float | None = None, keep_series=("none",), on_method=None,
+                **overrides) -> dict:
+    """The three load cases of Table 4 under the pulse of eq 79, both methods.
+
+    **Arguments:**
+
+    - `duration`: run length and PTP window [s] (default ``pulse_duration``, 5 s).
+    - `keep_series`, `on_method`: see :func:`run_cases`.
+    - `overrides`: passed to :meth:`ShimmyParams.for_load` (e.g. ``pulse_length=2.0``).
+
+    **Returns:**
+
+    ``{load: CaseResult}``.
+    """
+    params = [ShimmyParams.for_load(load, **overrides) for load in LOADS]
+    t1 = float(params[0].pulse_duration) if duration is None else float(duration)
+    roads = [pulse_road(p) for p in params]
+    return run_cases(LOADS, params, roads, t1=t1, statistic="ptp", keep_series=keep_series,
+                     on_method=on_method)
+
+
+def random_cases(cases=None, *, duration: float | None = None, seed: int = ROAD_SEED,
+                 keep_series=("2",), on_method=None, **overrides) -> dict:
+    """Random-road cases (Table 5 and the half load of Fig 13), both methods.
+
+    **Arguments:**
+
+    - `cases`: labels of :data:`RANDOM_CASES` (default all).
+    - `duration`: run length and RMS window [s] (default ``random_duration``, 10 s).
+    - `seed`: key of the road noise, shared by all cases.
+    - `keep_series`, `on_method`: see :func:`run_cases`.
+    - `overrides`: passed to :meth:`ShimmyParams.for_load`.
+
+    **Returns:**
+
+    ``{case: CaseResult}``.
+    """
+    names = tuple(RANDOM_CASES) if cases is None else tuple(cases)
+    params, roads = [], []
+    for name in names:
+        c = RANDOM_CASES[name]
+        p = ShimmyParams.for_load(c["load"], **{"v": c["v"], **overrides})
+        params.append(p)
+        roads.append(random_road(jax.random.key(seed), c["road_class"], params=p,
+                                 duration=duration))
+    t1 = roads[0].duration
+    return run_cases(names, params, roads, t1=t1, statistic="rms", keep_series=keep_series,
+                     on_method=on_method)
