@@ -122,3 +122,20 @@ def test_invalid_arguments():
         gradient(rms_acc, P0, ("D",), mode="sideways")
     with pytest.raises(ValueError, match="scalar"):  # compiled by the scaling-law test
         gradient(outputs, P0, ("mass", "rho", "k", "c", "D"), mode="forward")
+
+
+def test_auto_mode_picks_forward_for_few_parameters(derivatives):
+    """mode="auto": forward mode for at most AUTO_FORWARD_MAX parameters, reverse beyond; the
+    derivatives are those of the explicit modes (the same program as mode="forward" here)."""
+    from memjax.studies import AUTO_FORWARD_MAX, resolve_mode
+
+    assert resolve_mode("auto", AUTO_FORWARD_MAX) == "forward"
+    assert resolve_mode("auto", AUTO_FORWARD_MAX + 1) == "reverse"
+    assert resolve_mode("reverse", 1) == "reverse"
+    few = WRT[:3]
+    y, g = value_and_gradient(rms_acc, P0, few)  # auto: forward
+    y_fwd, g_fwd = value_and_gradient(rms_acc, P0, few, mode="forward")
+    assert float(y) == float(y_fwd)
+    for name in few:
+        assert float(g[name]) == float(g_fwd[name])
+        np.testing.assert_allclose(g[name], derivatives["reverse"][1][name], rtol=1e-10)

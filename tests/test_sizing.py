@@ -128,3 +128,29 @@ def test_invalid_sizing_problems():
                         bounds={**BOUNDS, "r_h": (0.0055, 0.008)})
     with pytest.raises(ValueError, match="free must name"):
         size_meminerter(objective, START, optax.adam(0.1), free=("mass",))
+
+
+def objective_with_adjoint(device, adjoint=None):
+    """The objective of the tests, handing the adjoint to every simulate call: it can then be
+    differentiated in forward mode (diffrax.ForwardMode) as well as in reverse mode."""
+    out = jax.vmap(lambda v0: figure4_response(device, 10.0, 1000.0, 5.0, v0, adjoint, t1=1.5,
+                                               steps=150, n_save=76))(V0)
+    j = jnp.where(jnp.all(out["status"] == 0), jnp.sum(WEIGHTS * out["rms_acc"]), jnp.inf)
+    return j, jnp.max(out["peak_stroke"])
+
+
+def test_sizing_in_forward_mode_takes_the_same_steps():
+    """mode="auto" picks forward mode for the three free fields of an objective that takes an
+    adjoint; its iterates are those of reverse mode (the same gradient, another order of the
+    chain rule: rounding only)."""
+    from memjax.studies._sizing import sizing_mode
+
+    assert sizing_mode(objective_with_adjoint, ("D", "P_h", "r_h"), "auto") == "forward"
+    assert sizing_mode(objective, ("D", "P_h", "r_h"), "auto") == "reverse"
+    with pytest.raises(ValueError, match="needs an objective"):
+        sizing_mode(objective, ("D",), "forward")
+    runs = {mode: size_meminerter(objective_with_adjoint, START, optax.adam(0.02), steps=5,
+                                  bounds=BOUNDS, stroke_margin=0.005, mode=mode)
+            for mode in ("auto", "reverse")}
+    np.testing.assert_allclose(runs["auto"].history["objective"],
+                               runs["reverse"].history["objective"], rtol=1e-10)

@@ -15,9 +15,26 @@ import xarray as xr
 from ._spec import AbstractSpec, as_spec
 from ._sweep import FAILED, STATUS, run_sweep
 
-MODES = ("reverse", "forward")
+MODES = ("auto", "reverse", "forward")
+#: ``mode="auto"`` differentiates in forward mode with respect to at most this many parameters
+#: and in reverse mode beyond. Forward mode costs one tangent per parameter, reverse mode one
+#: cotangent per output plus the stored or recomputed forward run; on the shimmy pulse one
+#: ``jax.jacfwd`` over the three geometry parameters D, P_h, r_h cost fewer forward runs than
+#: one reverse-mode gradient (docs/performance.md), so for a handful of parameters forward mode
+#: is the cheaper derivative.
+AUTO_FORWARD_MAX = 4
 SCALAR_OUTPUT = "y"  # the output label of a function that returns a bare scalar
 _VALUE, _DERIV = "value__", "derivative__"
+
+
+def resolve_mode(mode: str, n_parameters: int) -> str:
+    """``"forward"`` or ``"reverse"``: `mode` itself, or for ``"auto"`` forward mode with
+    respect to at most :data:`AUTO_FORWARD_MAX` parameters and reverse mode beyond."""
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES} (got {mode!r})")
+    if mode == "auto":
+        return "forward" if n_parameters <= AUTO_FORWARD_MAX else "reverse"
+    return mode
 
 
 def adjoint_for(mode: str) -> diffrax.AbstractAdjoint:
@@ -29,7 +46,8 @@ def adjoint_for(mode: str) -> diffrax.AbstractAdjoint:
         return diffrax.RecursiveCheckpointAdjoint()
     if mode == "forward":
         return diffrax.ForwardMode()
-    raise ValueError(f"mode must be 'reverse' or 'forward' (got {mode!r})")
+    raise ValueError(f"mode must be 'reverse' or 'forward' here (got {mode!r}; resolve "
+                     f"'auto' with resolve_mode first)")
 
 
 def _split_outputs(out) -> tuple[dict, dict]:
@@ -97,7 +115,7 @@ def value_and_gradient(
     params: Mapping,
     wrt: str | Sequence[str] | None = None,
     *,
-    mode: str = "reverse",
+    mode: str = "auto",
 ) -> tuple[jax.Array, dict[str, jax.Array]]:
     """Value and gradient of a scalar function of a parameter dict w.r.t. the named entries.
 
@@ -116,16 +134,17 @@ def value_and_gradient(
     - `fn`: ``fn(params: dict, adjoint) -> scalar`` (floating point).
     - `params`: ``{name: scalar}``; entries not in `wrt` are held fixed (still traced).
     - `wrt`: a name or names to differentiate with respect to (default: all of `params`).
-    - `mode`: ``"reverse"`` (``jax.grad``: one backward pass for any number of parameters) or
-      ``"forward"`` (``jax.jacfwd``: one forward-mode pass per parameter; cheaper in memory,
-      and for few parameters often in time too).
+    - `mode`: ``"auto"`` (default: ``"forward"`` for at most :data:`AUTO_FORWARD_MAX`
+      parameters in `wrt`, else ``"reverse"``), ``"reverse"`` (``jax.grad``: one backward pass
+      for any number of parameters) or ``"forward"`` (``jax.jacfwd``: one tangent per
+      parameter; cheaper in memory, and for few parameters in time too).
 
     **Returns:**
 
     ``(fn(params), {name: d fn / d params[name]})``, in the order of `wrt`.
     """
     wrt = _check_wrt(params, wrt)
-    adjoint_for(mode)  # a bad mode fails here, not inside a trace
+    mode = resolve_mode(mode, len(wrt))  # a bad mode fails here, not inside a trace
     values, derivatives, _ = _value_and_jacobian(fn, wrt, mode, _as_arrays(params))
     if set(values) != {SCALAR_OUTPUT}:
         raise ValueError("fn must return a scalar for gradient(); use normalized_sensitivities "
@@ -138,7 +157,7 @@ def gradient(
     params: Mapping,
     wrt: str | Sequence[str] | None = None,
     *,
-    mode: str = "reverse",
+    mode: str = "auto",
 ) -> dict[str, jax.Array]:
     """``{name: d fn / d params[name]}`` of a scalar ``fn(params, adjoint)``; see
     :func:`value_and_gradient` (same arguments) for the calling convention."""
@@ -168,7 +187,7 @@ def normalized_sensitivities(
     params,
     wrt: str | Sequence[str] | None = None,
     *,
-    mode: str = "reverse",
+    mode: str = "auto",
     chunk_size: int = 64,
     store=None,
     progress: bool = False,
@@ -188,7 +207,8 @@ def normalized_sensitivities(
       dicts to evaluate the derivatives at every member of a sweep (with :func:`run_sweep`:
       vmapped, chunked, resumable with `store`, sharded over `devices`).
     - `wrt`: the parameters (default: all of them).
-    - `mode`: ``"reverse"`` or ``"forward"``.
+    - `mode`: ``"auto"`` (default; see :func:`value_and_gradient`), ``"reverse"`` or
+      ``"forward"``.
     - `chunk_size`, `store`, `progress`, `devices`: passed to :func:`run_sweep` (sweep only).
 
     **Returns:**
@@ -197,9 +217,10 @@ def normalized_sensitivities(
     (dims ``output, parameter``), preceded on a sweep by the spec's dimensions, where ``status``
     and ``failed`` also come from :func:`run_sweep`. Coordinate ``parameter_value`` holds ``p``.
     """
-    adjoint_for(mode)  # a bad mode fails here, not inside a trace
+    resolve_mode(mode, 0)  # a bad mode fails here, not inside a trace
     if isinstance(params, Mapping):
         wrt = _check_wrt(params, wrt)
+        mode = resolve_mode(mode, len(wrt))
         member = _SensitivityMember(fn, wrt, mode)
         outputs = jax.device_get(member(_as_arrays(params)))
         outputs = {k: np.asarray(v) for k, v in outputs.items()}
@@ -207,6 +228,7 @@ def normalized_sensitivities(
         return _table(outputs, (), p, wrt, {})
     spec: AbstractSpec = as_spec(params)
     wrt = _check_wrt(spec.members(), wrt)
+    mode = resolve_mode(mode, len(wrt))
     sweep = run_sweep(_SensitivityMember(fn, wrt, mode), spec, chunk_size=chunk_size,
                       store=store, progress=progress, devices=devices)
     dims = spec.dims

@@ -41,6 +41,8 @@ The reported optimum is the iterate with the lowest objective ``J`` (all iterate
 from __future__ import annotations
 
 import dataclasses
+import functools
+import inspect
 from collections.abc import Callable, Mapping, Sequence
 
 import equinox as eqx
@@ -52,6 +54,7 @@ import xarray as xr
 from tqdm.auto import tqdm
 
 from ..elements import FluidMemInerter
+from ._sensitivity import adjoint_for, resolve_mode
 from ._spec import Grid
 from ._sweep import run_sweep
 
@@ -188,9 +191,34 @@ def _check_geometry_bounds(device, box):
                          f"{min((D_lo - d_hi) / 4, P_lo / 2)}")
 
 
+def _takes_adjoint(objective) -> bool:
+    """Whether ``objective(device, adjoint=...)`` is accepted (then it can serve both modes)."""
+    try:
+        return "adjoint" in inspect.signature(objective).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def sizing_mode(objective, free, mode: str) -> str:
+    """The derivative mode of :func:`size_meminerter`: `mode`, or for ``"auto"`` forward mode
+    for at most :data:`~memjax.studies.AUTO_FORWARD_MAX` free fields if the objective takes an
+    ``adjoint`` (forward mode needs ``diffrax.ForwardMode()`` in its ``memjax.simulate`` calls),
+    else reverse mode."""
+    if mode == "auto" and not _takes_adjoint(objective):
+        return "reverse"
+    mode = resolve_mode(mode, len(free))
+    if mode == "forward" and not _takes_adjoint(objective):
+        raise ValueError("mode='forward' needs an objective(device, adjoint) that hands the "
+                         "adjoint to every memjax.simulate call")
+    return mode
+
+
 @eqx.filter_jit
-def _loss_and_grad(objective, geometry, u, j0, mu, margin):
+def _loss_and_grad(objective, geometry, u, j0, mu, margin, mode):
     structure = {}
+    if _takes_adjoint(objective):
+        adjoint = adjoint_for(mode)
+        objective = functools.partial(objective, adjoint=adjoint)
 
     def loss(u_):
         device = geometry.device(u_)
@@ -203,7 +231,14 @@ def _loss_and_grad(objective, geometry, u, j0, mu, margin):
         barrier = -mu * jnp.log(jnp.where(slack > 0, slack, 1.0))
         return jnp.where(slack > 0, value + barrier, jnp.inf), (j, peak)
 
-    (value, (j, peak)), grad = jax.value_and_grad(loss, has_aux=True)(u)
+    if mode == "forward":
+        def loss_and_aux(u_):
+            value, aux = loss(u_)
+            return value, (value, aux)
+
+        grad, (value, (j, peak)) = jax.jacfwd(loss_and_aux, has_aux=True)(u)
+    else:
+        (value, (j, peak)), grad = jax.value_and_grad(loss, has_aux=True)(u)
     # The last output, a Python bool seen while tracing, is returned as is by filter_jit.
     return value, grad, j, peak, structure["has_stroke"]
 
@@ -221,6 +256,7 @@ def size_meminerter(
     max_halvings: int = 20,
     active_tol: float = 1e-2,
     progress: bool = False,
+    mode: str = "auto",
 ) -> SizingResult:
     """Minimise a design objective over the mem-inerter geometry with any optax optimiser.
 
@@ -250,6 +286,11 @@ def size_meminerter(
     - `max_halvings`: halvings of a step before the run stops.
     - `active_tol`: a constraint with normalised slack below this is reported active.
     - `progress`: show a tqdm bar.
+    - `mode`: how the gradient is taken: ``"auto"`` (default: forward mode for at most
+      :data:`~memjax.studies.AUTO_FORWARD_MAX` free fields if `objective` accepts an
+      ``adjoint`` keyword, which it must hand to every ``memjax.simulate`` call, else reverse
+      mode), ``"forward"`` or ``"reverse"``. An objective built on
+      :func:`memjax.simulate_batch` works in both modes without an ``adjoint``.
 
     **Returns:**
 
@@ -262,6 +303,7 @@ def size_meminerter(
         raise ValueError(f"steps must be an integer >= 0 (got {steps!r})")
     if not (isinstance(max_halvings, int) and max_halvings >= 0):
         raise ValueError(f"max_halvings must be an integer >= 0 (got {max_halvings!r})")
+    mode = sizing_mode(objective, free, mode)
     weight = barrier if callable(barrier) else (lambda step: barrier)
     if not float(weight(0)) >= 0:
         raise ValueError(f"barrier must be >= 0 (got {weight(0)})")
@@ -276,7 +318,7 @@ def size_meminerter(
     def evaluate(u_, j0, k):
         # Every argument is a strongly typed array: one compilation serves every call.
         value, grad, j, peak, has_stroke = _loss_and_grad(
-            objective, geometry, u_, j0, jnp.asarray(weight(k), float), margin)
+            objective, geometry, u_, j0, jnp.asarray(weight(k), float), margin, mode)
         finite = np.isfinite(float(value)) and all(
             np.isfinite(np.asarray(g)).all() for g in jax.tree.leaves(grad))
         return finite, (u_, value, grad, j, peak, float(weight(k))), has_stroke
