@@ -1,0 +1,161 @@
+"""What users run, timed as they run it: the README's sweep, the command line, the layouts.
+
+    python benchmarks/studies.py            # the full set (about 15 minutes on 2 cores)
+    python benchmarks/studies.py --quick    # a smoke version (small sweep, --quick reproduce)
+
+Writes ``benchmarks/studies.json`` (``--out`` to change). Every figure is a whole process or a
+public function, measured in one run of this script, one after the other:
+
+- ``sweep``: the README's 3 × 3 × 2 × 8 random-road sweep (144 members, 10 s each) through
+  ``memjax.studies.run_sweep(shimmy_member, ...)``, in a fresh process without ``XLA_FLAGS``
+  (memjax's own CPU layout): ``sweep_wall_s`` is the process's whole sweep, compilation
+  included; ``sweep_members_per_s`` the same sweep run a second time in that process (warm);
+  ``sweep_over_batch`` that throughput against ``memjax.models.shimmy.shimmy_batch`` (one
+  ``memjax.simulate_batch`` per chunk) on the same members in the same process.
+- ``default_layout_ratio``: warm sweep throughput of a fresh process with no ``XLA_FLAGS``
+  against one with the benchmark layout of ``benchmarks/run.py`` set explicitly; and, for
+  reference, against one with memjax's layout switched off (``MEMJAX_CPU_LAYOUT=off``: one
+  XLA CPU device).
+- ``reproduce_wall_s``, ``reproduce_warm_wall_s``: ``memjax reproduce`` as a process, with an
+  empty compilation cache and then again with the cache the first run left;
+  ``calibrate_wall_s``: ``memjax calibrate --steps 60``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+SWEEP_SCRIPT = r"""
+import functools, json, sys, time
+import jax, numpy as np
+import memjax
+from memjax.models.shimmy import shimmy_batch, shimmy_member
+from memjax.studies import Grid, run_sweep
+
+quick = sys.argv[1] == "quick"
+seeds = range(2) if quick else range(8)
+grid = Grid(load=[0, .5, 1], speed=[10., 20., 30.], gq=[16e-6, 64e-6], seed=seeds)
+duration = 2.0 if quick else 10.0
+member = functools.partial(shimmy_member, duration=duration)
+start = time.perf_counter()
+ds = run_sweep(member, grid, chunk_size=48, progress=False)
+wall = time.perf_counter() - start
+start = time.perf_counter()
+ds = run_sweep(member, grid, chunk_size=48, progress=False)
+warm = time.perf_counter() - start
+
+# The same members straight through shimmy_batch, chunk by chunk, as run_sweep lays them out.
+members = grid.members()
+n = grid.size
+batched = jax.jit(functools.partial(shimmy_batch, duration=duration))
+chunk = ds.attrs["chunk_size"]
+# Sharded over the devices as run_sweep shards a chunk, so that both use every core.
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+sharding = NamedSharding(Mesh(np.array(jax.devices()), ("batch",)), PartitionSpec("batch"))
+def raw():
+    out = []
+    for i in range(0, n, chunk):
+        idx = np.arange(i, min(i + chunk, n))
+        idx = np.concatenate([idx, np.full(chunk - idx.size, idx[-1])])
+        batch = jax.device_put({k: v[idx] for k, v in members.items()}, sharding)
+        out.append(jax.block_until_ready(batched(batch)))
+    return out
+raw()
+start = time.perf_counter()
+raw()
+raw_s = time.perf_counter() - start
+print(json.dumps({"members": n, "duration_s": duration, "wall_s": wall, "warm_s": warm,
+                  "raw_batch_s": raw_s, "n_devices": len(jax.devices()),
+                  "n_failed": int(ds.attrs["n_failed"])}))
+"""
+
+
+def _python_process(code: str, args: list[str], env: dict) -> dict:
+    out = subprocess.run([sys.executable, "-c", code, *args], env=env, capture_output=True,
+                         text=True, timeout=3600)
+    if out.returncode != 0:
+        raise RuntimeError(out.stderr[-3000:])
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _env(**changes) -> dict:
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "MEMJAX_CPU_LAYOUT")}
+    env.update({k: v for k, v in changes.items() if v is not None})
+    return env
+
+
+def sweep(quick: bool) -> dict:
+    mode = "quick" if quick else "full"
+    default = _python_process(SWEEP_SCRIPT, [mode], _env())
+    layout = (f"--xla_force_host_platform_device_count={os.cpu_count() or 1} --xla_cpu_multi_thread_eigen=false "
+              "intra_op_parallelism_threads=1")
+    bench = _python_process(SWEEP_SCRIPT, [mode], _env(XLA_FLAGS=layout))
+    single = _python_process(SWEEP_SCRIPT, [mode], _env(MEMJAX_CPU_LAYOUT="off"))
+    n = default["members"]
+    return {
+        "sweep_wall_s": default["wall_s"],
+        "sweep_members_per_s": n / default["warm_s"],
+        "sweep_over_batch": default["raw_batch_s"] / default["warm_s"],
+        "default_layout_ratio": bench["warm_s"] / default["warm_s"],
+        "layout_off_ratio": bench["warm_s"] / single["warm_s"],
+        "runs": {"default": default, "benchmark_layout": bench, "layout_off": single},
+    }
+
+
+def _command(args: list[str], env: dict) -> float:
+    start = time.perf_counter()
+    out = subprocess.run([sys.executable, "-m", "memjax.cli", *args], env=env,
+                         capture_output=True, text=True, timeout=3600)
+    wall = time.perf_counter() - start
+    if out.returncode != 0:
+        raise RuntimeError(out.stderr[-3000:])
+    return wall
+
+
+def command_line(quick: bool) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        env = _env(MEMJAX_CACHE_DIR=str(Path(tmp) / "cache"))
+        extra = ["--quick"] if quick else []
+        cold = _command(["reproduce", "--out", str(Path(tmp) / "r1"), "--no-progress", *extra],
+                        env)
+        warm = _command(["reproduce", "--out", str(Path(tmp) / "r2"), "--no-progress", *extra],
+                        env)
+        steps = "3" if quick else "60"
+        calib = _command(["calibrate", "--out", str(Path(tmp) / "c"), "--steps", steps,
+                          "--no-progress"], env)
+    return {"reproduce_wall_s": cold, "reproduce_warm_wall_s": warm, "calibrate_wall_s": calib,
+            "calibrate_steps": int(steps), "quick": quick}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--out", default=str(HERE / "studies.json"))
+    parser.add_argument("--only", choices=("sweep", "cli"), default=None)
+    args = parser.parse_args()
+    results = {"machine": {"platform": platform.platform(), "processor": platform.processor(),
+                           "cpu_count": os.cpu_count(), "python": platform.python_version(),
+                           "load_average_start": os.getloadavg()},
+               "quick": args.quick}
+    if args.only in (None, "sweep"):
+        results["sweep"] = sweep(args.quick)
+        print(json.dumps(results["sweep"], indent=1))
+    if args.only in (None, "cli"):
+        results["command_line"] = command_line(args.quick)
+        print(json.dumps(results["command_line"], indent=1))
+    results["machine"]["load_average_end"] = os.getloadavg()
+    Path(args.out).write_text(json.dumps(results, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
