@@ -97,8 +97,8 @@ def _env(**changes) -> dict:
 def sweep(quick: bool) -> dict:
     mode = "quick" if quick else "full"
     default = _python_process(SWEEP_SCRIPT, [mode], _env())
-    layout = (f"--xla_force_host_platform_device_count={os.cpu_count() or 1} --xla_cpu_multi_thread_eigen=false "
-              "intra_op_parallelism_threads=1")
+    layout = (f"--xla_force_host_platform_device_count={os.cpu_count() or 1} "
+              "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
     bench = _python_process(SWEEP_SCRIPT, [mode], _env(XLA_FLAGS=layout))
     single = _python_process(SWEEP_SCRIPT, [mode], _env(MEMJAX_CPU_LAYOUT="off"))
     n = default["members"]
