@@ -1,4 +1,11 @@
-import jax
+import os
+
+# One XLA CPU device, the layout the tests state their chunk sizes and device counts for:
+# memjax's import-time default (one device per core) is switched off for the test session
+# and its subprocesses; tests/test_devices.py checks that default in a fresh process.
+os.environ["MEMJAX_CPU_LAYOUT"] = "off"
+
+import jax  # noqa: E402
 
 # float64 everywhere: the accuracy targets of the tests (1e-10 .. 1e-12 relative) need it.
 jax.config.update("jax_enable_x64", True)
