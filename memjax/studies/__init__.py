@@ -1,0 +1,1 @@
+"""Studies built on memjax's simulator and its derived equations of motion."""

@@ -1,0 +1,122 @@
+"""Time simulation of straight running beside the linear prediction: decay below the critical
+speed, growth towards a limit cycle above it, and the limit-cycle amplitude."""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from memjax import shimmy
+
+from ._shimmy import StraightRoad, with_speed
+
+
+def straight_running(params: shimmy.ShimmyParams, *, t1: float, theta0=1e-3,
+                     save_dt: float = 2e-3, method: str = "integrated"):
+    """Simulate straight running on a flat road from a small steering disturbance.
+
+    Both wheels start steered by `theta0` [rad] (the in-phase disturbance a steering linkage
+    transmits), everything else at rest; ``params.v`` is the speed. Works under ``jax.vmap``
+    over `params` and `theta0`.
+
+    **Arguments:**
+
+    - `params`: :class:`memjax.shimmy.ShimmyParams`.
+    - `t1`: length [s]; `save_dt`: save interval [s] (both concrete).
+    - `theta0`: initial steer angle of both wheels [rad].
+    - `method`: ``"integrated"`` or ``"classical"``.
+
+    **Returns:**
+
+    ``(ts, theta1, status)``: save times, the left wheel's shimmy angle [rad], run status
+    (0 = success).
+    """
+    theta0 = jnp.asarray(theta0, float)
+    p = eqx.tree_at(lambda q: (q.theta1_0, q.theta2_0, q.theta3_0), params,
+                    (theta0, theta0, jnp.zeros_like(theta0)))
+    ts = jnp.linspace(0.0, t1, int(round(t1 / save_dt)) + 1)
+    sol = shimmy.simulate_shimmy(p, StraightRoad(speed=p.v), method=method, t1=t1, ts=ts,
+                                 max_steps=2_000_000)
+    return ts, sol.state.x[..., 0], sol.status
+
+
+@eqx.filter_jit
+def _straight_batch(params, t1, theta0, save_dt, method):
+    return jax.vmap(lambda p, th: straight_running(p, t1=t1, theta0=th, save_dt=save_dt,
+                                                   method=method))(params, theta0)
+
+
+def _peaks(y):
+    y = np.asarray(y)
+    i = np.nonzero((y[1:-1] > y[:-2]) & (y[1:-1] >= y[2:]))[0] + 1
+    return i
+
+
+def growth_and_frequency(ts, theta, t_from: float, t_to: float) -> tuple[float, float]:
+    """Exponential rate [1/s] and frequency [Hz] of an oscillation in a window (concrete).
+
+    The rate is the least-squares slope of ``log`` of the successive maxima of ``|θ|``'s
+    positive peaks, the frequency the inverse mean spacing of those peaks: the ``Re λ`` and
+    ``Im λ/2π`` a linear mode predicts.
+
+    **Returns:**
+
+    ``(rate, frequency)``.
+    """
+    ts, theta = np.asarray(ts), np.asarray(theta)
+    sel = (ts >= t_from) & (ts <= t_to)
+    t, y = ts[sel], theta[sel]
+    i = _peaks(y)
+    i = i[y[i] > 0]
+    if len(i) < 3:
+        return float("nan"), float("nan")
+    # A parabola through each peak and its neighbours puts the peak between save times.
+    ym, y0, yp = y[i - 1], y[i], y[i + 1]
+    den = ym - 2 * y0 + yp
+    off = np.where(den != 0, 0.5 * (ym - yp) / np.where(den != 0, den, 1.0), 0.0)
+    dt = t[1] - t[0]
+    tp, yp_ = t[i] + off * dt, y0 - 0.25 * (ym - yp) * off
+    rate = np.polyfit(tp, np.log(yp_), 1)[0]
+    return float(rate), float(1.0 / np.mean(np.diff(tp)))
+
+
+def limit_cycle_amplitudes(params: shimmy.ShimmyParams, speeds, *, t1: float = 40.0,
+                           theta0=1e-3, window: float = 4.0, save_dt: float = 2e-3,
+                           method: str = "integrated") -> dict:
+    """Limit-cycle amplitude of the shimmy angle over speeds, from long simulations (one
+    compiled, vmapped program).
+
+    The amplitude is half the peak-to-peak value of ``θ1`` over the last `window` seconds; a
+    run that is still growing or decaying there is flagged by the ratio of the first and
+    second half of the window. Start below the critical speed with a large `theta0` to look
+    for a bistable range (a subcritical bifurcation keeps a large cycle where small
+    disturbances decay).
+
+    **Arguments:**
+
+    - `params`: base parameters; `speeds`: [m/s] (concrete, shape ``(S,)``).
+    - `t1`, `save_dt`: run length and save interval [s]; `window`: the evaluation window [s].
+    - `theta0`: initial steer of both wheels [rad] (scalar or one per speed).
+    - `method`: ``"integrated"`` or ``"classical"``.
+
+    **Returns:**
+
+    ``{"speed", "amplitude", "settled" (|1 − ratio| < 2 %), "status", "ts", "theta1"}`` as numpy
+    arrays.
+    """
+    speeds = np.asarray(speeds, float)
+    batch = jax.vmap(lambda v: with_speed(params, v))(jnp.asarray(speeds))
+    theta0 = jnp.broadcast_to(jnp.asarray(theta0, float), speeds.shape)
+    ts, theta, status = _straight_batch(batch, t1, theta0, save_dt, method)
+    ts, theta = np.asarray(ts)[0], np.asarray(theta)
+    last = ts >= t1 - window
+    half = ts >= t1 - window / 2
+    first = last & ~half
+    amp = 0.5 * (theta[:, last].max(1) - theta[:, last].min(1))
+    a1 = 0.5 * (theta[:, first].max(1) - theta[:, first].min(1))
+    a2 = 0.5 * (theta[:, half].max(1) - theta[:, half].min(1))
+    settled = np.abs(1.0 - a2 / np.maximum(a1, 1e-300)) < 0.02
+    return dict(speed=speeds, amplitude=amp, settled=settled, status=np.asarray(status),
+                ts=ts, theta1=theta)

@@ -1,0 +1,221 @@
+"""Linearisation, modal analysis and shimmy stability (memjax.studies.stability).
+
+Each test compares with something independent: a central finite-difference Jacobian, the
+closed-form eigenvalues of a two-degree-of-freedom system with a linear inerter, finite
+differences of the critical speed, and time simulations of the nonlinear model.
+"""
+
+import logging
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import memjax
+from memjax import shimmy
+from memjax.elements import LinearMemInerter
+from memjax.studies import stability as st
+
+# -- a two-degree-of-freedom system with a linear inerter ------------------------------------
+# m1 on k1 (and damper c) to ground, m2 on k2 to m1, an inerter b between m1 and m2.
+M1, M2, B, K1, K2 = 3.0, 1.5, 0.7, 200.0, 80.0
+
+
+def two_dof(c, method):
+    inerter = LinearMemInerter(B)
+    if method == "integrated":
+        def lag(t, z, zd, args):  # L̄ = T̄* − V̄ (eq 46): ½ m ζ̇², ½ b ζ̇² (eq 35), ½ k ζ²
+            return (0.5 * M1 * zd[0] ** 2 + 0.5 * M2 * zd[1] ** 2
+                    + inerter.co_energy(zd[0] - zd[1])
+                    - 0.5 * K1 * z[0] ** 2 - 0.5 * K2 * (z[0] - z[1]) ** 2)
+        cls = memjax.IntegratedLagrangian
+    else:
+        def lag(t, x, v, args):
+            return (0.5 * M1 * v[0] ** 2 + 0.5 * M2 * v[1] ** 2
+                    + inerter.classical_co_energy(x[0] - x[1], v[0] - v[1])
+                    - 0.5 * K1 * x[0] ** 2 - 0.5 * K2 * (x[0] - x[1]) ** 2)
+        cls = memjax.ClassicalLagrangian
+
+    def diss(t, q, qd, args):
+        return 0.5 * c * qd[0] ** 2
+
+    def forces(t, state, args):  # a constant force on m2 (for the equilibrium test)
+        return jnp.array([0.0, args])
+
+    return cls(lag, 2, dissipation=diss, forces=forces, names=("x1", "x2"))
+
+
+def sort_eigenvalues(lam):
+    lam = np.asarray(lam)
+    return lam[np.lexsort((np.round(lam.real, 8), np.round(lam.imag, 8)))]
+
+
+def closed_form_eigenvalues(c):
+    """Roots of det(λ² M + λ C + K) = 0, expanded by hand (M has the inerter b in it)."""
+    coeffs = [(M1 + B) * (M2 + B) - B**2, c * (M2 + B),
+              (M1 + B) * K2 + (K1 + K2) * (M2 + B) - 2 * B * K2, c * K2, K1 * K2]
+    return sort_eigenvalues(np.roots(coeffs))
+
+
+@pytest.mark.parametrize("method", ["integrated", "classical"])
+@pytest.mark.parametrize("c", [0.0, 7.0])
+def test_two_dof_inerter_eigenvalues_match_closed_form(c, method):
+    lin = st.linearize(two_dof(c, method), 0.0)
+    lam = sort_eigenvalues(st.modal_analysis(lin).eigenvalues)
+    expected = closed_form_eigenvalues(c)
+    if c == 0.0:  # undamped: ω² from the quadratic formula, independent of np.roots
+        a = (M1 + B) * (M2 + B) - B**2
+        b = (M1 + B) * K2 + (K1 + K2) * (M2 + B) - 2 * B * K2
+        w2 = (b + np.array([-1, 1]) * np.sqrt(b * b - 4 * a * K1 * K2)) / (2 * a)
+        np.testing.assert_allclose(np.sort(np.abs(lam.imag))[::2], np.sqrt(w2), rtol=1e-12)
+    # eigenvalues of a 4x4 matrix from LAPACK against polynomial roots: 1e-10 relative
+    np.testing.assert_allclose(lam, expected, rtol=1e-10, atol=1e-10)
+
+
+def test_equilibrium_of_a_constant_force():
+    """K x* = F: x1* = F/k1, x2* = F/k1 + F/k2 (the root-finder against the statics)."""
+    system = two_dof(5.0, "integrated")
+    x, aux = st.find_equilibrium(system, 3.0)
+    np.testing.assert_allclose(x, [3.0 / K1, 3.0 / K1 + 3.0 / K2], rtol=1e-10)
+    lin = st.linearize(system, 3.0, x=x, aux=aux)
+    assert float(jnp.max(jnp.abs(lin.residual))) < 1e-10
+
+
+def test_jacobian_matches_central_differences():
+    """jax.jacfwd of the shimmy model's vector field at a state away from equilibrium (every
+    term nonlinear: mem-inerter B(x), Magic Formula) against central differences."""
+    rng = np.random.default_rng(3)
+    params = shimmy.ShimmyParams.for_load("half", v=20.0, reciprocal_caster_torque=True)
+    system = shimmy.integrated_system()
+    args = (params, shimmy.pulse_road(params, delay=0.05))
+    z = jnp.asarray(np.concatenate([rng.normal(0, 5e-3, 9), rng.normal(0, 5e-2, 9),
+                                    rng.normal(0, 1e-2, 2)]))
+    zeta = jnp.asarray(rng.normal(0, 1e-3, 9))
+    t = jnp.asarray(0.1)
+    f = lambda z_: st.vector_field(system, t, z_, args, zeta)  # noqa: E731
+    jac = np.asarray(jax.jacfwd(f)(z))
+    scale = np.maximum(np.abs(z), 1e-3)
+    fd = np.empty_like(jac)
+    for j in range(z.shape[0]):
+        h = 1e-5 * scale[j]
+        e = jnp.zeros_like(z).at[j].set(h)
+        fd[:, j] = (np.asarray(f(z + e)) - np.asarray(f(z - e))) / (2 * h)
+    # central differences with h = 1e-5·|z_j|: truncation O(h²) and rounding O(ε/h) ≈ 1e-9
+    # of the column scale; 1e-6 of the largest entry of each row leaves room for both.
+    tol = 1e-6 * np.max(np.abs(jac), axis=1, keepdims=True) + 1e-9
+    assert np.all(np.abs(jac - fd) <= tol), np.max(np.abs(jac - fd) / tol)
+
+
+def test_shimmy_structure():
+    """Two structural zeros (the damper nodes), no absement dependence, both methods equal."""
+    params = shimmy.ShimmyParams.for_load("full", v=15.0)
+    full = st.shimmy_linearization(params, reduce=False)
+    assert full.neutral_states() == st.NEUTRAL
+    assert [full.labels[i] for i in st.NEUTRAL] == ["z_s1", "z_s2"]
+    assert float(jnp.max(jnp.abs(full.zeta_jacobian))) == 0.0
+    assert float(jnp.max(jnp.abs(full.residual))) == 0.0
+    classical = st.shimmy_linearization(params, "classical", reduce=False)
+    np.testing.assert_allclose(classical.matrix, full.matrix, rtol=0, atol=1e-9)
+    lam_full = sort_eigenvalues(np.linalg.eigvals(np.asarray(full.matrix)))
+    lam_red = np.asarray(st.modal_analysis(full.reduced()).eigenvalues)
+    assert np.sum(np.abs(lam_full) < 1e-9) == 2
+    np.testing.assert_allclose(sort_eigenvalues(np.concatenate([lam_red, [0, 0]])), lam_full,
+                               atol=1e-8)
+    assert "z_s1" in full.reduced().explain()
+
+
+@pytest.mark.parametrize("load", ["none", "half", "full"])
+def test_modal_table(load):
+    params = shimmy.ShimmyParams.for_load(load)
+    modes = st.shimmy_modes(params)
+    rows = st.mode_table(modes, shimmy.COORDINATES, st.SHIMMY_LABELS)
+    assert rows[0]["mode"] == "body roll" and rows[1]["mode"] == "body bounce"
+    # the printed model: body modes almost undamped (the damper c4 is in series with the
+    # inerter), both below 2 % as the linear prediction of the issue says
+    assert 0 < rows[0]["damping_ratio"] < 1e-3 and 0 < rows[1]["damping_ratio"] < 2e-2
+    hop = [r for r in rows if r["mode"].startswith("wheel hop")]
+    assert len(hop) == 2 and all(9 < r["natural_frequency_hz"] < 12 for r in hop)
+    assert "| body roll |" in st.table_markdown(rows)
+
+
+def test_eigenvalue_gradient_matches_finite_differences():
+    """d(steering abscissa)/dv through the perturbation formula of modal_analysis."""
+    params = shimmy.ShimmyParams.for_load("full")
+    g = lambda v: st.steering_abscissa(st.with_speed(params, v))  # noqa: E731
+    d = float(jax.grad(g)(20.0))
+    h = 1e-4
+    fd = (float(g(20.0 + h)) - float(g(20.0 - h))) / (2 * h)
+    np.testing.assert_allclose(d, fd, rtol=1e-7)
+
+
+@pytest.mark.slow
+def test_critical_speed_gradient_matches_finite_differences():
+    """dv_c/d(D, P_h, r_h) by implicit differentiation against central differences, 1e-5
+    relative (the acceptance bound). The variant with the reciprocal caster torque couples the
+    suspension into the steering; without it the gradient is structurally zero (slow test)."""
+    params = shimmy.ShimmyParams.for_load("full", reciprocal_caster_torque=True)
+    lo, hi = 12.0, 15.0
+    vc = float(st.critical_speed(params, lo, hi))
+    assert 13 < vc < 15
+    assert abs(float(st.steering_abscissa(st.with_speed(params, vc)))) < 1e-9
+    grad = jax.grad(lambda p: st.critical_speed(p, lo, hi))(params)
+    for get in (lambda p: p.meminerter.D, lambda p: p.meminerter.P_h,
+                lambda p: p.meminerter.r_h):
+        x0 = float(get(params))
+        h = 1e-4 * x0
+        up = float(st.critical_speed(eqx.tree_at(get, params, jnp.asarray(x0 + h)), lo, hi))
+        dn = float(st.critical_speed(eqx.tree_at(get, params, jnp.asarray(x0 - h)), lo, hi))
+        fd = (up - dn) / (2 * h)
+        # bisection to 1e-13 relative and O(h²) ≈ 1e-8 truncation: FD good to ~1e-7
+        np.testing.assert_allclose(float(get(grad)), fd, rtol=1e-5)
+
+
+def test_stability_map_compiles_once():
+    params = shimmy.ShimmyParams()
+    speeds, loads = jnp.linspace(5, 60, 8), jnp.linspace(600, 960, 4)
+    m = st.stability_map(params, speeds, loads)
+    assert m.steering_abscissa.shape == (8, 4)
+    records = []
+    handler = logging.Handler()
+    handler.emit = records.append
+    logger = logging.getLogger("jax")
+    logger.addHandler(handler)
+    speeds2, loads2 = jax.block_until_ready((speeds + 1.0, loads - 10.0))
+    try:
+        with jax.log_compiles():
+            m2 = st.stability_map(params, speeds2, loads2)
+            jax.block_until_ready(m2)
+    finally:
+        logger.removeHandler(handler)
+    assert not [r for r in records if "Compiling" in r.getMessage()]
+    # the unladen vehicle is stable, the fully laden one is not above about 14 m/s
+    a = np.asarray(m.steering_abscissa)
+    assert np.all(a[:, 0] < 0) and np.any(a[:, -1] > 0)
+
+
+@pytest.mark.slow
+def test_time_simulation_confirms_linear_prediction():
+    """Decay below v_c and growth above it at the predicted rate and frequency, then a limit
+    cycle whose amplitude vanishes at v_c (supercritical)."""
+    params = shimmy.ShimmyParams.for_load("full")
+    vc = float(st.critical_speed(params, 12.0, 15.0))
+    for v in (vc - 2.0, vc + 2.0):
+        p = st.with_speed(params, v)
+        modes = st.shimmy_modes(p)
+        lam = np.asarray(modes.eigenvalues)
+        steer = np.asarray(modes.shares)[:3].sum(0) > 0.5
+        k = np.argmax(np.where(steer & (lam.imag > 0), lam.real, -np.inf))
+        ts, theta, status = st.straight_running(p, t1=6.0, theta0=1e-3)
+        assert int(status) == 0
+        rate, freq = st.growth_and_frequency(ts, theta, 1.0, 6.0)
+        assert np.sign(rate) == np.sign(v - vc)
+        np.testing.assert_allclose(rate, lam[k].real, rtol=0.02)
+        np.testing.assert_allclose(freq, lam[k].imag / (2 * np.pi), rtol=1e-3)
+    r = st.limit_cycle_amplitudes(params, vc + np.array([1.0, 2.0, 4.0]), t1=60.0)
+    assert np.all(r["settled"]) and np.all(r["status"] == 0)
+    amp2 = r["amplitude"] ** 2
+    slope, intercept = np.polyfit([1.0, 2.0, 4.0], amp2, 1)
+    # supercritical: amplitude² grows from zero at v_c (intercept small against the values)
+    assert slope > 0 and abs(intercept) < 0.5 * amp2[0]
