@@ -213,9 +213,12 @@ def test_time_simulation_confirms_linear_prediction():
         assert np.sign(rate) == np.sign(v - vc)
         np.testing.assert_allclose(rate, lam[k].real, rtol=0.02)
         np.testing.assert_allclose(freq, lam[k].imag / (2 * np.pi), rtol=1e-3)
-    r = st.limit_cycle_amplitudes(params, vc + np.array([1.0, 2.0, 4.0]), t1=60.0)
+    offsets = np.array([0.5, 1.0, 2.0])
+    r = st.limit_cycle_amplitudes(params, vc + offsets, t1=120.0, theta0=0.03, window=10.0)
     assert np.all(r["settled"]) and np.all(r["status"] == 0)
-    amp2 = r["amplitude"] ** 2
-    slope, intercept = np.polyfit([1.0, 2.0, 4.0], amp2, 1)
-    # supercritical: amplitude² grows from zero at v_c (intercept small against the values)
-    assert slope > 0 and abs(intercept) < 0.5 * amp2[0]
+    # supercritical Hopf: amplitude ∝ (v − v_c)^½ (measured 0.47 over 0.25-1 m/s above v_c)
+    exponent = np.polyfit(np.log(offsets), np.log(r["amplitude"]), 1)[0]
+    assert 0.35 < exponent < 0.65
+    # and no large cycle below v_c: a 0.1 rad start decays
+    below = st.limit_cycle_amplitudes(params, np.array([vc - 0.5]), t1=100.0, theta0=0.1)
+    assert below["amplitude"][0] < 1e-3

@@ -29,6 +29,9 @@ from ._modal import modal_analysis as modal_analysis
 from ._modal import mode_table as mode_table
 from ._modal import table_csv as table_csv
 from ._modal import table_markdown as table_markdown
+from ._report import modal_tables as modal_tables
+from ._report import stability_report as stability_report
+from ._report import with_trail as with_trail
 from ._shimmy import NEUTRAL as NEUTRAL
 from ._shimmy import SHIMMY_LABELS as SHIMMY_LABELS
 from ._shimmy import STEERING as STEERING

@@ -137,8 +137,13 @@ def mode_table(modes: Modes, names: tuple[str, ...],
         kind = ("zero" if abs(value) < 1e-9 else
                 "oscillatory" if abs(value.imag) > 1e-9 * abs(value) else "real")
         dom = int(np.argmax(shares[:, k]))
+        mode = _describe(shapes[:, k], shares[:, k], names, labels)
+        if kind != "oscillatory":
+            # a real eigenvalue is a decay (or drift) rate, not a frequency: for the shimmy
+            # model the tire-slip relaxation v/σ and the node time constant c4/B
+            mode = f"{mode} ({'non-oscillatory' if kind == 'real' else 'neutral'})"
         rows.append(dict(
-            mode=_describe(shapes[:, k], shares[:, k], names, labels), dominant=names[dom],
+            mode=mode, dominant=names[dom],
             share=float(shares[dom, k]), eigenvalue_real=float(value.real),
             eigenvalue_imag=float(value.imag),
             natural_frequency_hz=float(modes.natural_frequency[k]),

@@ -1,0 +1,176 @@
+"""The stability study of the shimmy model as files: modal tables (CSV, Markdown), the
+stability maps with the critical-speed curve, the root locus against speed, and the
+limit-cycle amplitudes (what ``memjax stability`` writes)."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+from memjax import shimmy
+
+from ._critical import critical_speed, critical_speed_brackets
+from ._limit_cycle import limit_cycle_amplitudes
+from ._modal import mode_table, table_csv, table_markdown
+from ._shimmy import SHIMMY_LABELS, STEERING, shimmy_modes, stability_map, with_speed
+
+METHODS = ("integrated", "classical")
+
+
+def with_trail(params: shimmy.ShimmyParams, trail) -> shimmy.ShimmyParams:
+    """`params` with the pneumatic trail `e` [m] (the second axis of a stability map)."""
+    return eqx.tree_at(lambda p: p.e, params, jnp.asarray(trail, float))
+
+
+def modal_tables(base: shimmy.ShimmyParams | None = None, loads=tuple(shimmy.SPRUNG_MASS),
+                 methods=METHODS) -> list[dict]:
+    """Modal table rows at the paper's loads and both methods (columns ``load``, ``method``
+    and those of :func:`mode_table`)."""
+    base = shimmy.ShimmyParams() if base is None else base
+    rows = []
+    for load in loads:
+        params = eqx.tree_at(lambda p: p.m_b, base, jnp.asarray(shimmy.SPRUNG_MASS[load]))
+        for method in methods:
+            for row in mode_table(shimmy_modes(params, method), shimmy.COORDINATES,
+                                  SHIMMY_LABELS):
+                rows.append(dict(load=load, method=method, **row))
+    return rows
+
+
+def _figure():
+    from matplotlib.figure import Figure  # no pyplot: no global backend state, Agg canvas
+
+    return Figure(figsize=(6.4, 4.4), dpi=100)
+
+
+def plot_map(m, ylabel: str, yscale: float, path: str, title: str) -> None:
+    """Steering abscissa over speed × parameter, with its zero contour (critical speeds)."""
+    fig = _figure()
+    ax = fig.add_subplot()
+    s, y = np.asarray(m.speeds), np.asarray(m.values) * yscale
+    a = np.asarray(m.steering_abscissa).T
+    lim = float(np.max(np.abs(a)))
+    cs = ax.contourf(s, y, a, levels=np.linspace(-lim, lim, 25), cmap="RdBu_r")
+    if a.min() < 0 < a.max():
+        ax.contour(s, y, a, levels=[0.0], colors="k", linewidths=2)
+    fig.colorbar(cs, ax=ax, label="largest Re λ of the steering modes [1/s]")
+    ax.set_xlabel("speed v [m/s]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+
+
+def plot_root_locus(params, speeds, path: str) -> None:
+    """Eigenvalues of the steering modes (upper half plane) as the speed varies."""
+    fig = _figure()
+    ax = fig.add_subplot()
+    pts = []
+    for v in speeds:
+        modes = shimmy_modes(with_speed(params, v))
+        lam = np.asarray(modes.eigenvalues)
+        steer = np.asarray(modes.shares)[list(STEERING)].sum(0) > 0.5
+        keep = steer & (lam.imag > 0) & (lam.imag < 2 * np.pi * 20)
+        pts += [(v, z) for z in lam[keep]]
+    v = np.array([p[0] for p in pts])
+    z = np.array([p[1] for p in pts])
+    sc = ax.scatter(z.real, z.imag / (2 * np.pi), c=v, s=8, cmap="viridis")
+    ax.axvline(0.0, color="k", lw=1)
+    fig.colorbar(sc, ax=ax, label="speed v [m/s]")
+    ax.set_xlabel("Re λ [1/s]")
+    ax.set_ylabel("Im λ / 2π [Hz]")
+    ax.set_title(f"root locus of the steering modes, m_b = {float(params.m_b):.0f} kg",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+
+
+def plot_limit_cycle(result, vc, path: str) -> None:
+    fig = _figure()
+    ax = fig.add_subplot()
+    ax.plot(result["speed"], np.degrees(result["amplitude"]), "o-")
+    ax.axvline(vc, color="k", lw=1, ls="--")
+    ax.set_xlabel("speed v [m/s]")
+    ax.set_ylabel("limit-cycle amplitude of θ1 [deg]")
+    fig.tight_layout()
+    fig.savefig(path)
+
+
+def stability_report(out: str, *, base: shimmy.ShimmyParams | None = None,
+                     v_min: float = 2.0, v_max: float = 80.0, n_speeds: int = 64,
+                     n_values: int = 64, limit_cycle: bool = True) -> dict:
+    """Write the stability study of the shimmy model into `out`.
+
+    Files: ``modal_table.csv``/``.md`` (three loads × both methods), ``stability_map_load.png``
+    (speed × sprung mass), ``stability_map_trail.png`` (speed × pneumatic trail, full load),
+    ``root_locus.png`` (full load), ``limit_cycle.png`` and ``stability.json`` (critical
+    speeds per load and the limit-cycle amplitudes).
+
+    **Arguments:**
+
+    - `out`: output folder (created).
+    - `base`: base parameters (default :class:`memjax.shimmy.ShimmyParams`); its `m_b` is
+      replaced by the paper's loads.
+    - `v_min`, `v_max`, `n_speeds`: speed grid [m/s]; `n_values`: points on the second axis.
+    - `limit_cycle`: also run the long simulations above the full-load critical speed.
+
+    **Returns:**
+
+    The summary written to ``stability.json``.
+    """
+    os.makedirs(out, exist_ok=True)
+    base = shimmy.ShimmyParams() if base is None else base
+    rows = modal_tables(base)
+    with open(os.path.join(out, "modal_table.csv"), "w") as f:
+        f.write(table_csv(rows))
+    with open(os.path.join(out, "modal_table.md"), "w") as f:
+        f.write(table_markdown(rows, extra=("load", "method")))
+    speeds = np.linspace(v_min, v_max, n_speeds)
+    loads = np.linspace(shimmy.SPRUNG_MASS["none"], shimmy.SPRUNG_MASS["full"], n_values)
+    m = stability_map(base, speeds, loads)
+    plot_map(m, "sprung mass m_b [kg]", 1.0, os.path.join(out, "stability_map_load.png"),
+             "speed × load (black: critical speed)")
+    full = eqx.tree_at(lambda p: p.m_b, base, jnp.asarray(shimmy.SPRUNG_MASS["full"]))
+    trails = np.linspace(0.02, 0.12, n_values)
+    mt = stability_map(full, speeds, trails, setter=with_trail)
+    plot_map(mt, "pneumatic trail e [mm]", 1e3, os.path.join(out, "stability_map_trail.png"),
+             "speed × trail, full load (black: critical speed)")
+    plot_root_locus(full, np.linspace(v_min, v_max, 60), os.path.join(out, "root_locus.png"))
+    summary = dict(v_range=[v_min, v_max], critical_speeds={}, least_damped={})
+    for load, mass in shimmy.SPRUNG_MASS.items():
+        p = eqx.tree_at(lambda q: q.m_b, base, jnp.asarray(mass))
+        crossings = []
+        for lo, hi, kind in critical_speed_brackets(p, speeds):
+            crossings.append(dict(kind=kind, speed=float(critical_speed(p, lo, hi))))
+        summary["critical_speeds"][load] = crossings
+        column = int(np.argmin(np.abs(loads - mass)))
+        summary["least_damped"][load] = dict(
+            max_steering_abscissa=float(np.max(m.steering_abscissa[:, column])),
+            min_steering_damping=float(np.min(m.steering_damping[:, column])),
+            at_speed=float(speeds[int(np.argmax(m.steering_abscissa[:, column]))]))
+    loss = [c["speed"] for c in summary["critical_speeds"]["full"] if c["kind"] == "loss"]
+    if limit_cycle and loss:
+        vc = loss[0]
+        offsets = np.array([0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0])
+        # started near the cycle (0.03 rad), so that the slow runs close to v_c settle
+        res = limit_cycle_amplitudes(full, vc + offsets, t1=200.0, theta0=0.03, window=10.0)
+        below = vc - np.array([0.25, 0.5, 1.0, 2.0])
+        big = limit_cycle_amplitudes(full, below, t1=200.0, theta0=0.1, window=10.0)
+        exponent = np.polyfit(np.log(offsets[:3]), np.log(res["amplitude"][:3]), 1)[0]
+        summary["limit_cycle"] = dict(
+            critical_speed=vc, speeds=(vc + offsets).tolist(),
+            amplitude_rad=res["amplitude"].tolist(), settled=res["settled"].tolist(),
+            amplitude_exponent=float(exponent),
+            below_from_0p1_rad=dict(speeds=below.tolist(),
+                                    amplitude_after_200s=big["amplitude"].tolist()),
+            # supercritical: a ∝ (v − v_c)^½ from zero, and no large cycle below v_c
+            supercritical=bool(0.3 < exponent < 0.7 and np.all(big["amplitude"] < 1e-3)),
+        )
+        plot_limit_cycle(res, vc, os.path.join(out, "limit_cycle.png"))
+    with open(os.path.join(out, "stability.json"), "w") as f:
+        json.dump(summary, f, indent=1)
+    return summary
