@@ -82,13 +82,16 @@ def _potential(p: ShimmyParams, y, road_level):
 
 
 def _dissipation(t, y, w, args):
-    """Eq 65 at rates `w` (ζ̇ = x for D̄, ẋ for the classical Rayleigh function)."""
+    """Eq 65 at rates `w` (ζ̇ = x for D̄, ẋ for the classical Rayleigh function), plus the
+    optional parallel suspension damper ``½ c_p Σ (r ẇ_wi − ẇ_b ∓ L_f ẇ_r)²`` (not in the paper;
+    ``ShimmyParams.c_p``, default 0)."""
     p, _ = args
     return 0.5 * (p.c_e * (w[TH1] ** 2 + w[TH2] ** 2)
                   + p.c1 * (p.l_a * w[TH1] - p.l_b * w[TH3]) ** 2
                   + p.c2 * (p.l_a * w[TH2] - p.l_b * w[TH3]) ** 2
                   + p.c3 * w[TH3] ** 2
-                  + p.c4 * jnp.sum(damper_deflections(p, w) ** 2))
+                  + p.c4 * jnp.sum(damper_deflections(p, w) ** 2)
+                  + p.c_p * jnp.sum(spring_deflections(p, w) ** 2))
 
 
 def _integrated_lagrangian(t, zeta, zeta_dot, args):

@@ -13,7 +13,13 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from ..elements import FluidMemInerter
-from ..elements._common import as_float_array, check_finite, check_positive, is_concrete
+from ..elements._common import (
+    as_float_array,
+    check_finite,
+    check_nonnegative,
+    check_positive,
+    is_concrete,
+)
 from ._tire import MagicFormula
 
 #: Sprung masses of the three load cases of Section 6.3 [kg] (m_2N, m_2H, m_2F).
@@ -97,6 +103,14 @@ class ShimmyParams(eqx.Module):
     - `textbook_front_load` = False: eq 77 as printed, ``F_f0 = ½ a/(a+b) (m_b + 4 m_w) g``;
       True uses ``b/(a+b)``, the textbook front share (``a`` is COG to *front* axle).
     - `g` = 9.81 m/s².
+    - `c_p` = 0 N·s/m (as printed): a conventional damper in parallel with each suspension
+      branch, between the lever point ``r z_wi`` and the body ``z_b ∓ L_f θ_r`` (the geometry
+      of k4, eq 64), adding ``½ c_p Σ (r ż_wi − ż_b ∓ L_f θ̇_r)²`` to the dissipation of eq 65.
+      Not in the paper. The printed suspension's only damper c4 sits in series with the
+      ~20 kg mem-inerter, which at body frequencies (0.2-1.3 Hz) passes almost no force: the
+      linearised body modes have damping ratios of 1e-4 (roll) to 1e-3 (bounce). A non-zero
+      `c_p` is the documented variant that tests whether that explains the random-road RMS
+      values well above Table 5's.
     - `stroke_limit` = 1.0: a run stops (the stroke constraint of
       :func:`~memjax.shimmy.integrated_system`) when a mem-inerter stroke reaches
       ``stroke_limit · w/2``. 1.0 is the device's end of stroke, where its inertance
@@ -155,6 +169,7 @@ class ShimmyParams(eqx.Module):
     caster_sign: Float[Array, ""] = eqx.field(converter=as_float_array, default=1.0)
     g: Float[Array, ""] = eqx.field(converter=as_float_array, default=9.81)
     stroke_limit: Float[Array, ""] = eqx.field(converter=as_float_array, default=1.0)
+    c_p: Float[Array, ""] = eqx.field(converter=as_float_array, default=0.0)
     independent_tracks: bool = eqx.field(static=True, default=True)
     reciprocal_caster_torque: bool = eqx.field(static=True, default=False)
     roll_gravity_as_printed: bool = eqx.field(static=True, default=False)
@@ -166,6 +181,7 @@ class ShimmyParams(eqx.Module):
             check_positive(owner, name, getattr(self, name))
         for name in _FINITE:
             check_finite(owner, name, getattr(self, name))
+        check_nonnegative(owner, "c_p", self.c_p)
         if is_concrete(self.l_c, self.l_d) and not np.all(np.asarray(self.l_c - self.l_d) > 0):
             raise ValueError(f"{owner}: l_c - l_d must be > 0 so that the lever ratio "
                              f"r = l_e/(l_c - l_d) is finite and positive "
