@@ -222,3 +222,22 @@ def test_time_simulation_confirms_linear_prediction():
     # and no large cycle below v_c: a 0.1 rad start decays
     below = st.limit_cycle_amplitudes(params, np.array([vc - 0.5]), t1=100.0, theta0=0.1)
     assert below["amplitude"][0] < 1e-3
+
+
+def test_parallel_damper_variant():
+    """c_p = 0 is the printed model; c_p > 0 damps the body modes by the closed-form amount
+    of a damper on a single-degree-of-freedom mode, c_eff/(2 m ω) with the lever ratio r."""
+    with pytest.raises(ValueError, match="c_p"):
+        shimmy.ShimmyParams(c_p=-1.0)
+    printed = st.shimmy_linearization(shimmy.ShimmyParams())
+    zero = st.shimmy_linearization(shimmy.ShimmyParams(c_p=0.0))
+    np.testing.assert_array_equal(printed.matrix, zero.matrix)
+    c_p = 300.0
+    params = shimmy.ShimmyParams(c_p=c_p)
+    rows = st.mode_table(st.shimmy_modes(params), shimmy.COORDINATES, st.SHIMMY_LABELS)
+    bounce = next(r for r in rows if r["mode"] == "body bounce")
+    # body bounce on two dampers c_p (each at the body end of the branch, stroke r z_w − z_b
+    # with the wheel nearly still at 1.3 Hz): ζ ≈ 2 c_p / (2 m_b ω), minus the printed ~0.001
+    omega = 2 * np.pi * bounce["natural_frequency_hz"]
+    expected = 2 * c_p / (2 * float(params.m_b) * omega)
+    np.testing.assert_allclose(bounce["damping_ratio"], expected, rtol=0.1)

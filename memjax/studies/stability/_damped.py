@@ -1,0 +1,145 @@
+"""The parallel-damper variant of the shimmy model (``ShimmyParams.c_p``): the value that
+brings the integrated method's random-road RMS values closest to Table 5, and Tables 4-5 with
+it, both methods.
+
+Why a variant. In the printed model the only suspension damper c4 is in series with the
+mem-inerter; at body frequencies that branch passes almost no force, and the linearised body
+roll and bounce have damping ratios of about 1e-4 and 1e-3 (see :func:`shimmy_modes`). A
+road-driven linear response scales with the inverse of its damping, so such modes would give
+RMS values well above a normally damped car's. ``c_p`` adds a conventional damper in parallel
+with each suspension branch (default 0, as printed).
+
+The fit is a one-parameter scan (the RMS values are monotone in ``c_p`` over the range), on
+the same road realisation for all values, with the loss of ``memjax calibrate``: the mean over
+cases and indicators of ``log(RMS_sim / RMS_paper)²``. It is a fit, not a reproduction.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from memjax import shimmy
+
+#: Samples left out before a stopped run's end (its last step may have crossed the limit) [s].
+STOP_MARGIN = 0.01
+
+
+#: Table 5's cases, and "3h" (class B, 30 m/s, half load: Fig 13's load rate 0.5).
+CASES = {**shimmy.TABLE5_CASES, "3h": {"road_class": "B", "v": 30.0, "load": "half"}}
+
+
+def _stack(trees):
+    return jax.tree.map(lambda *leaves: jnp.stack(leaves), *trees)
+
+
+@eqx.filter_jit
+def _batch(params, roads, ts, t1, method, statistic):
+    def one(p, road):
+        sol = shimmy.simulate_shimmy(p, road, method=method, t1=t1, ts=ts)
+        end = jnp.where(sol.status == 0, sol.t_final, sol.t_final - STOP_MARGIN)
+        window = (jnp.zeros_like(end), end)
+        return (shimmy.indicator_values(sol, p, road, statistic, window), sol.status,
+                sol.t_final)
+
+    return jax.vmap(one)(params, roads)
+
+
+def random_rms(c_p_values, *, cases=(1, 2, 3, 4), seed: int = 0, duration: float = 10.0,
+               method: str = "integrated") -> dict:
+    """RMS indicators of Table 5's cases for each ``c_p`` (one vmapped program per call).
+
+    **Arguments:**
+
+    - `c_p_values`: parallel damper values [N·s/m].
+    - `cases`: Table 5 cases (:data:`memjax.shimmy.TABLE5_CASES`).
+    - `seed`: road key (the same road for every ``c_p``); `duration`: run length [s].
+    - `method`: ``"integrated"`` or ``"classical"``.
+
+    **Returns:**
+
+    ``{"values": {case: {indicator: array over c_p}}, "status": {case: array},
+    "t_final": {case: array}}``; a run stopped by the stroke constraint is evaluated over the
+    window before its stop.
+    """
+    out = dict(values={}, status={}, t_final={})
+    ts = jnp.linspace(0.0, duration, int(round(duration / 1e-3)) + 1)
+    for case in cases:
+        c = CASES[case]
+        params = [shimmy.ShimmyParams.for_load(c["load"], v=c["v"], c_p=float(cp))
+                  for cp in c_p_values]
+        road = shimmy.random_road(jax.random.key(seed), c["road_class"], params=params[0],
+                                  duration=duration)
+        values, status, t_final = _batch(_stack(params), _stack([road] * len(params)), ts,
+                                         duration, method, "rms")
+        out["values"][case] = {k: np.asarray(v) for k, v in values.items()}
+        out["status"][case] = np.asarray(status)
+        out["t_final"][case] = np.asarray(t_final)
+    return out
+
+
+def log_loss(rms: dict, indicators=None) -> np.ndarray:
+    """Mean over cases and indicators of ``log(RMS / Table 5)²``, per ``c_p`` value."""
+    terms = []
+    for case, values in rms["values"].items():
+        if case not in shimmy.TABLE5:
+            continue
+        for name, series in values.items():
+            if indicators is None or name in indicators:
+                terms.append(np.log(series / shimmy.TABLE5[case][name][0]) ** 2)
+    return np.mean(terms, axis=0)
+
+
+def pulse_ptp(c_p: float, *, method: str = "integrated") -> dict:
+    """PTP indicators of Table 4's three loads with the parallel damper ``c_p``."""
+    out = {}
+    params = [shimmy.ShimmyParams.for_load(load, c_p=float(c_p)) for load in shimmy.SPRUNG_MASS]
+    roads = [shimmy.pulse_road(p) for p in params]
+    t1 = float(params[0].pulse_duration)
+    ts = jnp.linspace(0.0, t1, int(round(t1 / 1e-3)) + 1)
+    values, status, _ = _batch(_stack(params), _stack(roads), ts, t1, method, "ptp")
+    for i, load in enumerate(shimmy.SPRUNG_MASS):
+        out[load] = {k: float(v[i]) for k, v in values.items()}
+        out[load]["status"] = int(status[i])
+    return out
+
+
+def fit_parallel_damper(values=(3000.0, 4000.0, 5000.0, 6000.0, 8000.0), **kwargs) -> dict:
+    """The ``c_p`` that minimises :func:`log_loss` over Table 5's four cases: the scan over
+    `values`, refined by a parabola in ``log c_p`` through the best value and its neighbours.
+
+    **Returns:**
+
+    ``{"values", "loss", "c_p", "loss_at_c_p"}``.
+    """
+    values = np.asarray(values, float)
+    loss = log_loss(random_rms(values, **kwargs))
+    k = int(np.clip(np.argmin(loss), 1, len(values) - 2))
+    x = np.log(values[k - 1:k + 2])
+    a, b, _ = np.polyfit(x, loss[k - 1:k + 2], 2)
+    best = float(np.exp(-b / (2 * a))) if a > 0 else float(values[np.argmin(loss)])
+    final = float(log_loss(random_rms([best], **kwargs))[0])
+    return dict(values=values.tolist(), loss=loss.tolist(), c_p=best, loss_at_c_p=final)
+
+
+def reproduction(c_p: float, *, seed: int = 0, duration: float = 10.0) -> dict:
+    """Tables 4 and 5 (and case 3h) with both methods at the parallel damper ``c_p``.
+
+    **Returns:**
+
+    ``{"table4": {load: {method: {indicator: PTP}}}, "table5": {case: {method: {...}}},
+    "status": ...}``; errors are ``|classical − integrated| / |integrated|``.
+    """
+    out = dict(c_p=float(c_p), table4={}, table5={}, status5={}, t_final5={})
+    for method in ("integrated", "classical"):
+        for load, vals in pulse_ptp(c_p, method=method).items():
+            out["table4"].setdefault(load, {})[method] = vals
+        r = random_rms([c_p], cases=tuple(CASES), seed=seed, duration=duration, method=method)
+        for case, vals in r["values"].items():
+            out["table5"].setdefault(case, {})[method] = {k: float(v[0]) for k, v in
+                                                          vals.items()}
+            out["status5"].setdefault(case, {})[method] = int(r["status"][case][0])
+            out["t_final5"].setdefault(case, {})[method] = float(r["t_final"][case][0])
+    return out
