@@ -94,8 +94,8 @@ def test_jacobian_matches_central_differences():
                                     rng.normal(0, 1e-2, 2)]))
     zeta = jnp.asarray(rng.normal(0, 1e-3, 9))
     t = jnp.asarray(0.1)
-    f = lambda z_: st.vector_field(system, t, z_, args, zeta)  # noqa: E731
-    jac = np.asarray(jax.jacfwd(f)(z))
+    f = jax.jit(lambda z_: st.vector_field(system, t, z_, args, zeta))
+    jac = np.asarray(jax.jit(jax.jacfwd(f))(z))
     scale = np.maximum(np.abs(z), 1e-3)
     fd = np.empty_like(jac)
     for j in range(z.shape[0]):

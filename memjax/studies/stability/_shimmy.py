@@ -74,6 +74,7 @@ def with_load(params: shimmy.ShimmyParams, sprung_mass) -> shimmy.ShimmyParams:
     return eqx.tree_at(lambda p: p.m_b, params, jnp.asarray(sprung_mass, float))
 
 
+@eqx.filter_jit
 def shimmy_linearization(params: shimmy.ShimmyParams, method: str = "integrated", *,
                          reduce: bool = True) -> Linearization:
     """Linearisation of the shimmy model about straight running at ``params.v``.
@@ -93,6 +94,7 @@ def shimmy_linearization(params: shimmy.ShimmyParams, method: str = "integrated"
     return lin.reduced(NEUTRAL) if reduce else lin
 
 
+@eqx.filter_jit
 def shimmy_modes(params: shimmy.ShimmyParams, method: str = "integrated") -> Modes:
     """:func:`modal_analysis` of :func:`shimmy_linearization` (reduced)."""
     return modal_analysis(shimmy_linearization(params, method))
