@@ -143,3 +143,25 @@ def reproduction(c_p: float, *, seed: int = 0, duration: float = 10.0) -> dict:
             out["status5"].setdefault(case, {})[method] = int(r["status"][case][0])
             out["t_final5"].setdefault(case, {})[method] = float(r["t_final"][case][0])
     return out
+
+
+def random_rms_seeds(c_p: float, seeds=tuple(range(8)), *, cases=tuple(CASES),
+                     duration: float = 10.0, method: str = "integrated") -> dict:
+    """RMS indicators at one ``c_p`` over several road seeds (one vmapped program per case).
+
+    **Returns:**
+
+    ``{"values": {case: {indicator: array over seeds}}, "status": {case: array}}``.
+    """
+    out = dict(values={}, status={})
+    ts = jnp.linspace(0.0, duration, int(round(duration / 1e-3)) + 1)
+    for case in cases:
+        c = CASES[case]
+        p = shimmy.ShimmyParams.for_load(c["load"], v=c["v"], c_p=float(c_p))
+        roads = [shimmy.random_road(jax.random.key(seed), c["road_class"], params=p,
+                                    duration=duration) for seed in seeds]
+        values, status, _ = _batch(_stack([p] * len(roads)), _stack(roads), ts, duration,
+                                   method, "rms")
+        out["values"][case] = {k: np.asarray(v) for k, v in values.items()}
+        out["status"][case] = np.asarray(status)
+    return out
