@@ -23,6 +23,9 @@ def add_parser(subparsers):
                    help="the model variant in which the suspension acts back on the steering")
     p.add_argument("--no-limit-cycle", action="store_true",
                    help="skip the long simulations above the critical speed")
+    p.add_argument("--damped-variant", action="store_true",
+                   help="also fit the parallel suspension damper c_p to Table 5 and rerun "
+                   "Tables 4-5 with it (a few minutes)")
     p.set_defaults(func=run)
     return p
 
@@ -45,7 +48,7 @@ def run(args) -> int:
         print(f"memjax stability: {problem}", file=sys.stderr)
         return 2
     from memjax import shimmy
-    from memjax.studies.stability._report import stability_report
+    from memjax.studies.stability import damped_report, stability_report
 
     base = shimmy.ShimmyParams(reciprocal_caster_torque=args.reciprocal_caster_torque)
     summary = stability_report(args.out, base=base, v_min=args.v_min, v_max=args.v_max,
@@ -54,6 +57,10 @@ def run(args) -> int:
     for load, crossings in summary["critical_speeds"].items():
         text = ", ".join(f"{c['kind']} at {c['speed']:.2f} m/s" for c in crossings) or "none"
         print(f"{load:>4} load: stability {text} in {args.v_min:g}-{args.v_max:g} m/s")
+    if args.damped_variant:
+        rep = damped_report(args.out)
+        print(f"parallel damper fitted to Table 5: c_p = {rep['c_p']:.0f} N·s/m "
+              f"(loss {rep['fit']['loss_at_c_p']:.3f}); damped_variant.json/.md")
     print(f"wrote modal_table.csv/.md, stability maps, root locus into {args.out}")
     return 0
 

@@ -241,3 +241,22 @@ def test_parallel_damper_variant():
     omega = 2 * np.pi * bounce["natural_frequency_hz"]
     expected = 2 * c_p / (2 * float(params.m_b) * omega)
     np.testing.assert_allclose(bounce["damping_ratio"], expected, rtol=0.1)
+
+
+@pytest.mark.parametrize("argv, name", [
+    (["stability", "--v-min", "5", "--v-max", "1"], "--v-min"),
+    (["stability", "--v-max", "500"], "--v-max"),
+    (["stability", "--n-speeds", "1"], "--n-speeds"),
+    (["stability", "--n-values", "100000"], "--n-values"),
+])
+def test_cli_rejects_bad_input(argv, name, capsys):
+    import argparse
+
+    from memjax import cli_stability
+
+    parser = argparse.ArgumentParser(prog="memjax")
+    cli_stability.add_parser(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    assert cli_stability.run(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and name in err[0] and "Traceback" not in err[0]

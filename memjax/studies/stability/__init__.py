@@ -12,10 +12,18 @@ the shimmy model (paper Section 6.2) the least-damped modes over speed and load,
 - :func:`critical_speed` (optimistix bisection, implicit gradient),
   :func:`critical_speed_brackets`.
 - :func:`straight_running`, :func:`growth_and_frequency`, :func:`limit_cycle_amplitudes`.
+- :func:`fit_parallel_damper`, :func:`damped_reproduction`, :func:`damped_report`: the
+  parallel-damper variant (``ShimmyParams.c_p``) fitted to Table 5, and Tables 4-5 with it.
+- :func:`stability_report`: everything of ``memjax stability`` as files.
 """
 
 from ._critical import critical_speed as critical_speed
 from ._critical import critical_speed_brackets as critical_speed_brackets
+from ._damped import damped_report as damped_report
+from ._damped import damped_reproduction as damped_reproduction
+from ._damped import fit_parallel_damper as fit_parallel_damper
+from ._damped import random_rms as random_rms
+from ._damped import random_rms_seeds as random_rms_seeds
 from ._limit_cycle import growth_and_frequency as growth_and_frequency
 from ._limit_cycle import limit_cycle_amplitudes as limit_cycle_amplitudes
 from ._limit_cycle import straight_running as straight_running

@@ -16,6 +16,9 @@ cases and indicators of ``log(RMS_sim / RMS_paper)²``. It is a fit, not a repro
 
 from __future__ import annotations
 
+import json
+import os
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -124,7 +127,7 @@ def fit_parallel_damper(values=(3000.0, 4000.0, 5000.0, 6000.0, 8000.0), **kwarg
     return dict(values=values.tolist(), loss=loss.tolist(), c_p=best, loss_at_c_p=final)
 
 
-def reproduction(c_p: float, *, seed: int = 0, duration: float = 10.0) -> dict:
+def damped_reproduction(c_p: float, *, seed: int = 0, duration: float = 10.0) -> dict:
     """Tables 4 and 5 (and case 3h) with both methods at the parallel damper ``c_p``.
 
     **Returns:**
@@ -165,3 +168,65 @@ def random_rms_seeds(c_p: float, seeds=tuple(range(8)), *, cases=tuple(CASES),
         out["values"][case] = {k: np.asarray(v) for k, v in values.items()}
         out["status"][case] = np.asarray(status)
     return out
+
+
+_ORDER = ("BA", "SWS_L", "SWS_R", "DTL_L", "DTL_R", "theta1", "theta2", "theta3", "BRAA")
+
+
+def _error(integrated, classical):
+    return abs(classical - integrated) / abs(integrated)
+
+
+def damped_markdown(rep: dict, printed: dict | None = None) -> str:
+    """Tables 4 and 5 of :func:`damped_reproduction` beside the paper's (and, for Table 5, the
+    printed model's integrated RMS from `printed`, a :func:`random_rms` result at ``c_p = 0``)."""
+    lines = [f"### Table 4 (pulse, PTP) with c_p = {rep['c_p']:.0f} N·s/m", ""]
+    for load, t in rep["table4"].items():
+        paper = shimmy.TABLE4[load]
+        lines += [f"#### {load} load (status {t['integrated']['status']}/"
+                  f"{t['classical']['status']})", "",
+                  "| Indicator | Integrated | Classical | Error | Paper integrated | Paper "
+                  "error |", "|---|---:|---:|---:|---:|---:|"]
+        for k in _ORDER:
+            i, c = t["integrated"][k], t["classical"][k]
+            lines.append(f"| {k} | {i:.4g} | {c:.4g} | {100 * _error(i, c):.2f} % | "
+                         f"{paper[k][0]:.4g} | {100 * paper[k][2]:.2f} % |")
+        lines.append("")
+    lines += [f"### Table 5 (random, RMS) with c_p = {rep['c_p']:.0f} N·s/m", ""]
+    for case, t in rep["table5"].items():
+        paper = shimmy.TABLE5.get(case)
+        st = rep["status5"][case]
+        lines += [f"#### case ({case}) {CASES[case]}; status {st['integrated']}/"
+                  f"{st['classical']}", "",
+                  "| Indicator | Integrated | Classical | Error | Printed model integrated | "
+                  "Paper integrated | Paper error |", "|---|---:|---:|---:|---:|---:|---:|"]
+        for k in _ORDER:
+            i, c = t["integrated"][k], t["classical"][k]
+            p0 = (f"{float(printed['values'][case][k][0]):.4g}"
+                  if printed and case in printed["values"] else "—")
+            pi = f"{paper[k][0]:.4g}" if paper else "—"
+            pe = f"{100 * paper[k][2]:.2f} %" if paper else "—"
+            lines.append(f"| {k} | {i:.4g} | {c:.4g} | {100 * _error(i, c):.2f} % | {p0} | "
+                         f"{pi} | {pe} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def damped_report(out: str, *, values=(4000.0, 5000.0, 6000.0, 8000.0), seed: int = 0) -> dict:
+    """Fit ``c_p`` (:func:`fit_parallel_damper`), rerun Tables 4-5 with it
+    (:func:`damped_reproduction`) and write ``damped_variant.json``/``.md`` into `out`.
+
+    **Returns:**
+
+    The report (what the JSON holds).
+    """
+    os.makedirs(out, exist_ok=True)
+    fit = fit_parallel_damper(values, seed=seed)
+    rep = damped_reproduction(fit["c_p"], seed=seed)
+    printed = random_rms([0.0], seed=seed)
+    rep["fit"] = fit
+    with open(os.path.join(out, "damped_variant.json"), "w") as f:
+        json.dump(rep, f, indent=1, default=str)
+    with open(os.path.join(out, "damped_variant.md"), "w") as f:
+        f.write(damped_markdown(rep, printed))
+    return rep
