@@ -260,3 +260,14 @@ def test_cli_rejects_bad_input(argv, name, capsys):
     assert cli_stability.run(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and name in err[0] and "Traceback" not in err[0]
+
+
+@pytest.mark.slow
+def test_parallel_damper_reduces_random_road_response():
+    """On the same road, a parallel damper lowers the suspension stroke and tire-load RMS that
+    the almost undamped printed model shows (the direction the Table 5 fit relies on)."""
+    r = st.random_rms([0.0, 3000.0], cases=(1,), duration=2.0)
+    assert np.all(r["status"][1] == 0)
+    for name in ("SWS_L", "SWS_R", "DTL_L", "DTL_R"):
+        low, high = r["values"][1][name]
+        assert high < 0.8 * low, name
