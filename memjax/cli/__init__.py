@@ -1,4 +1,5 @@
-"""The ``memjax`` command line: ``memjax reproduce``, ``memjax calibrate``, ``memjax demo``.
+"""The ``memjax`` command line: ``memjax reproduce``, ``memjax calibrate``, ``memjax stability``,
+``memjax demo``.
 
 Every user mistake ends with one line naming the parameter and what it must be, and exit
 code 2, before anything is computed; nothing is shown as a Python traceback.
@@ -9,6 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from . import _stability
 from ._args import UsageError, output_folder, positive_int
 from ._commands import calibrate, demo, reproduce
 
@@ -16,7 +18,8 @@ DESCRIPTION = (
     "memjax: differentiable simulation of mechanical systems with memory elements by the "
     "integrated Lagrangian method. 'memjax reproduce' writes the paper's Tables 4-5 and "
     "Figures 8 and 10 beside the paper's values; 'memjax calibrate' fits the unstated pulse "
-    "parameters to Table 4; 'memjax demo' runs the Figure 4 system by both methods.")
+    "parameters to Table 4; 'memjax stability' gives the shimmy model's modes, stability maps and "
+    "critical speeds; 'memjax demo' runs the Figure 4 system by both methods.")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -48,6 +51,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, type=output_folder,
                    help="optional output folder for a PNG of the responses")
     p.set_defaults(func=demo)
+    _stability.add_parser(sub)
     return parser
 
 
