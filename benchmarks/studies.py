@@ -3,7 +3,7 @@
     python benchmarks/studies.py            # the full set (about 15 minutes on 2 cores)
     python benchmarks/studies.py --quick    # a smoke version (small sweep, --quick reproduce)
 
-Writes ``benchmarks/studies.json`` (``--out`` to change). Every figure is a whole process or a
+Writes ``studies.json`` beside this script (``--out`` to change). Every figure is a whole process or a
 public function, measured in one run of this script, one after the other:
 
 - ``sweep``: the README's 3 × 3 × 2 × 8 random-road sweep (144 members, 10 s each) through
