@@ -3,22 +3,53 @@ manifest that identifies the sweep, and the final NetCDF file.
 
 Every file is written by :func:`memjax.studies._atomic.atomic_write`: after a crash (even
 ``SIGKILL`` or a power cut) a chunk file either holds the whole chunk or does not exist.
+
+Several processes may share one store (a job array, or the processes of a ``jax.distributed``
+run) as long as each chunk has one owner: the manifest is created at most once (a complete
+temporary file hard-linked into place, which fails if the manifest exists), and a process
+removes only the leftovers of the chunks it writes.
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
+import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from ._atomic import atomic_write
 
+# mkstemp creates files readable by their owner only; the manifest should get the usual mode.
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
 MANIFEST = "manifest.json"
 RESULT = "sweep.nc"
 FORMAT_VERSION = 1
 _INDEX = "__index__"  # the member indices of a chunk, stored with its outputs as a check
+
+
+def _create_once(path: Path, text: str) -> None:
+    """Create `path` holding `text` unless it exists, atomically against concurrent creators:
+    the text is written and ``fsync``-ed to a temporary file, then hard-linked to `path`
+    (``link`` fails if `path` exists, so a reader sees no file or the whole of one)."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            os.fchmod(f.fileno(), 0o666 & ~_UMASK)
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        with contextlib.suppress(FileExistsError):
+            os.link(tmp, path)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+
+
 class ChunkStore:
     """A directory that holds the finished chunks of one sweep.
 
@@ -27,27 +58,28 @@ class ChunkStore:
     - `directory`: created if missing.
     - `manifest`: a JSON-serialisable dict identifying the sweep (its ``"fingerprint"`` is the
       hash of the spec and the chunk size). A directory whose manifest differs is refused.
-    - `writer`: whether this process writes (in a multi-host run only process 0 does).
+    - `shared`: whether other processes write chunks of this sweep to the same directory at
+      the same time (a job array, ``jax.distributed``). Then only the leftovers of a chunk
+      that this process is about to write are removed (:meth:`clear`), not every leftover.
     """
 
-    def __init__(self, directory, manifest: dict, *, writer: bool = True):
+    def __init__(self, directory, manifest: dict, *, shared: bool = False):
         self.directory = Path(directory)
-        self.writer = writer
+        self.shared = shared
         self.directory.mkdir(parents=True, exist_ok=True)
         manifest = {"format": FORMAT_VERSION, **manifest}
         path = self.directory / MANIFEST
-        if path.exists():
-            found = json.loads(path.read_text())
-            if found != manifest:
-                raise ValueError(
-                    f"the store {str(self.directory)!r} holds another sweep (its manifest has "
-                    f"fingerprint {found.get('fingerprint')!r}, chunk_size "
-                    f"{found.get('chunk_size')!r}; this sweep has {manifest['fingerprint']!r}, "
-                    f"{manifest['chunk_size']!r}): use a new directory, or delete it to start "
-                    "over")
-        elif writer:
-            atomic_write(path, lambda tmp: Path(tmp).write_text(json.dumps(manifest, indent=1)))
-        if writer:
+        if not path.exists():
+            _create_once(path, json.dumps(manifest, indent=1))
+        found = json.loads(path.read_text())
+        if found != manifest:
+            raise ValueError(
+                f"the store {str(self.directory)!r} holds another sweep (its manifest has "
+                f"fingerprint {found.get('fingerprint')!r}, chunk_size "
+                f"{found.get('chunk_size')!r}; this sweep has {manifest['fingerprint']!r}, "
+                f"{manifest['chunk_size']!r}): use a new directory, or delete it to start "
+                "over")
+        if not shared:
             # Leftovers of a run killed while writing: never complete, never read.
             for stale in self.directory.glob(".*.tmp"):
                 with contextlib.suppress(FileNotFoundError):
@@ -60,6 +92,12 @@ class ChunkStore:
         """Indices of the chunks already on disk."""
         return [i for i in range(n_chunks) if self.chunk_path(i).exists()]
 
+    def clear(self, i: int) -> None:
+        """Remove the leftovers of an interrupted write of chunk `i` (call it as its owner)."""
+        for stale in self.directory.glob(f".{self.chunk_path(i).name}.*.tmp"):
+            with contextlib.suppress(FileNotFoundError):
+                stale.unlink()
+
     def load(self, i: int, index: np.ndarray) -> dict[str, np.ndarray]:
         with np.load(self.chunk_path(i)) as data:
             arrays = {name: data[name] for name in data.files}
@@ -70,8 +108,6 @@ class ChunkStore:
         return arrays
 
     def save(self, i: int, index: np.ndarray, outputs: dict[str, np.ndarray]) -> None:
-        if not self.writer:
-            return
         if _INDEX in outputs:
             raise ValueError(f"{_INDEX!r} is reserved")
 
@@ -82,7 +118,7 @@ class ChunkStore:
         atomic_write(self.chunk_path(i), write)
 
     def save_dataset(self, dataset) -> Path:
+        """Write the assembled Dataset atomically to ``sweep.nc`` (NetCDF, engine h5netcdf)."""
         path = self.directory / RESULT
-        if self.writer:
-            atomic_write(path, lambda tmp: dataset.to_netcdf(tmp, engine="h5netcdf"))
+        atomic_write(path, lambda tmp: dataset.to_netcdf(tmp, engine="h5netcdf"))
         return path

@@ -1,5 +1,6 @@
 """Parameter sweeps: one compiled, vmapped, optionally sharded member function over fixed-size
-chunks, with on-disk resume and labelled (xarray) results."""
+chunks, with on-disk resume, shared by the tasks of a job array or the processes of a
+``jax.distributed`` run, and labelled (xarray) results."""
 
 from __future__ import annotations
 
@@ -28,26 +29,32 @@ def _run_chunk(fn, batch):
 
 
 def _place(batch: dict[str, np.ndarray], sharding: NamedSharding) -> dict:
-    if sharding.is_fully_addressable:
-        return jax.device_put(batch, sharding)
-    # Multi-host: every process holds the whole chunk and contributes its own shards.
-    return {name: jax.make_array_from_callback(value.shape, sharding, lambda idx, v=value: v[idx])
-            for name, value in batch.items()}
+    # Always this process's devices only: under jax.distributed every process runs chunks of
+    # its own, so nothing is sharded across processes.
+    return jax.device_put(batch, sharding)
 
 
 def _to_host(outputs) -> dict[str, np.ndarray]:
     if not isinstance(outputs, dict) or not all(isinstance(k, str) for k in outputs):
         raise ValueError("fn(member) must return a dict {name: scalar or fixed-shape array} "
                          f"(got {type(outputs).__name__})")
+    return {name: np.asarray(jax.device_get(value)) for name, value in outputs.items()}
 
-    def get(value):
-        if not value.is_fully_addressable:
-            from jax.experimental import multihost_utils
 
-            value = multihost_utils.process_allgather(value, tiled=True)
-        return np.asarray(jax.device_get(value))
-
-    return {name: get(value) for name, value in outputs.items()}
+def _owner(shard, n_processes: int) -> tuple[int, int]:
+    """``(i, n)``: this call computes the chunks ``c`` with ``c % n == i``."""
+    if shard is not None:
+        if n_processes > 1:
+            raise ValueError("shard=(i, n) splits a sweep between independent jobs; under "
+                             "jax.distributed the processes split it themselves: pass no shard")
+        ok = (isinstance(shard, tuple | list) and len(shard) == 2
+              and all(isinstance(k, int | np.integer) and not isinstance(k, bool)
+                      for k in shard))
+        if not ok or not (shard[1] >= 1 and 0 <= shard[0] < shard[1]):
+            raise ValueError(f"shard must be a pair (i, n) of integers with n >= 1 and "
+                             f"0 <= i < n (got {shard!r})")
+        return int(shard[0]), int(shard[1])
+    return jax.process_index(), n_processes
 
 
 def _member_failed(outputs: dict[str, np.ndarray], n: int) -> np.ndarray:
@@ -77,7 +84,8 @@ def run_sweep(
     progress: bool = True,
     devices: Sequence[jax.Device] | None = None,
     on_chunk: Callable[[int, dict[str, np.ndarray]], None] | None = None,
-) -> xr.Dataset:
+    shard: tuple[int, int] | None = None,
+) -> xr.Dataset | None:
     """Evaluate ``fn`` on every member of a parameter sweep, in compiled, vmapped chunks.
 
     ``fn(member)`` is a JAX function of one member's parameters, a dict ``{name: scalar}``,
@@ -102,12 +110,29 @@ def run_sweep(
     ``NamedSharding(Mesh(devices, ("batch",)), PartitionSpec("batch"))``: the inputs are placed
     with ``jax.device_put`` and ``jit`` partitions the vmapped function (results equal the
     single-device ones; see ``tests/test_sweep.py``). ``chunk_size`` is rounded up to a multiple
-    of the device count. On several hosts, call ``jax.distributed.initialize()`` first, on every
-    host, and run the same script everywhere: ``jax.devices()`` then lists every host's devices
-    and the default mesh spans them; each process builds the same chunk, places its own shards
-    (``jax.make_array_from_callback``), and gathers the outputs
-    (``multihost_utils.process_allgather``). With a `store`, it must be on a file system that
-    all hosts share; only process 0 writes. (The multi-host path is not exercised by the tests.)
+    of the device count.
+
+    **Several jobs (job array).** With ``shard=(i, n)`` and a `store` on a file system that
+    every task sees, task ``i`` of ``n`` computes only the chunks ``c`` with ``c % n == i``
+    that are not in the store yet, and writes them there: each chunk has exactly one owner, so
+    no chunk is computed twice by the tasks. It returns ``None`` unless every chunk is in the
+    store by then, in which case it assembles, writes ``sweep.nc`` and returns the Dataset; so
+    the last task to finish, or a later call without `shard` (which computes whatever is still
+    missing), assembles the result. A task killed on the way is resumed by running it again.
+    Every task must run the same ``fn``, spec and chunk size (the manifest checks the last two)
+    on the same number of devices.
+
+    **Several processes (``jax.distributed``).** After ``jax.distributed.initialize(...)`` in
+    every process of the same script (``jax.process_count() > 1``), chunk ``c`` goes to process
+    ``c % jax.process_count()``, which computes it on its own devices only (`devices` defaults
+    to ``jax.local_devices()``; nothing is sharded across processes) and writes it to the
+    `store`, which is then required and must be on a file system that every process sees. The
+    manifest is created once, atomically, by whichever process comes first; every process
+    checks it. The processes then wait for each other (``multihost_utils.sync_global_devices``)
+    and every process assembles and returns the whole Dataset from the store; process 0 writes
+    ``sweep.nc``. If a process dies, ``jax.distributed`` ends the others (after its heartbeat
+    timeout): run the whole job again and it resumes from the store, computing only the missing
+    chunks (``tests/studies/test_distributed.py``).
 
     **Persistence.** With ``store="path/dir"`` every finished chunk is written atomically as
     ``chunk_NNNNNN.npz`` (temporary file in the same directory, ``fsync``, ``os.replace``), next
@@ -129,26 +154,37 @@ def run_sweep(
     - `devices`: devices to shard each chunk over (default ``jax.devices()``).
     - `on_chunk`: called as ``on_chunk(i, outputs)`` after chunk ``i`` was computed (and
       stored), with its outputs (padding dropped); not called for chunks loaded from the store.
+    - `shard`: ``(i, n)``, this job's share of a job array (see above; needs `store`), or
+      ``None`` for every chunk (or this process's share under ``jax.distributed``).
 
     **Returns:**
 
-    An ``xarray.Dataset`` with one variable per output of ``fn`` (extra axes of an array output
+    ``None`` for a `shard` call that leaves chunks missing from the store; otherwise an
+    ``xarray.Dataset`` with one variable per output of ``fn`` (extra axes of an array output
     named ``{name}_dim_{j}``), ``status`` (int) and ``failed`` (bool: non-zero status or a
     non-finite floating-point output; a failed member's other values are kept as ``fn``
     returned them, e.g. NaN), on the spec's dimensions and coordinates. ``attrs`` record
-    ``chunk_size``, ``n_chunks``, ``chunks_computed``, ``chunks_loaded``, ``n_failed`` and
-    ``n_devices``.
+    ``chunk_size``, ``n_chunks``, ``chunks_computed``, ``chunks_loaded`` (by this call),
+    ``n_failed`` and ``n_devices`` (this process's).
     """
     spec = as_spec(grid_or_list)
     if not (isinstance(chunk_size, int | np.integer) and chunk_size >= 1):
         raise ValueError(f"chunk_size must be an integer >= 1 (got {chunk_size!r})")
+    n_processes = jax.process_count()
+    rank, n_owners = _owner(shard, n_processes)
+    if (shard is not None or n_processes > 1) and store is None:
+        raise ValueError("a sweep split between jobs (shard) or processes (jax.distributed) "
+                         "needs store=, a directory that all of them share")
     if devices is None:
-        devices = jax.devices()
+        devices = jax.local_devices() if n_processes > 1 else jax.devices()
     elif isinstance(devices, jax.Device):
         devices = [devices]
     devices = list(devices)
     if not devices:
         raise ValueError("devices must not be empty")
+    if any(d.process_index != jax.process_index() for d in devices):
+        raise ValueError("devices must be this process's own (jax.local_devices()): under "
+                         "jax.distributed each process computes its chunks on its own devices")
     n_dev = len(devices)
     chunk = -(-int(chunk_size) // n_dev) * n_dev
     sharding = NamedSharding(Mesh(np.array(devices), ("batch",)), PartitionSpec("batch"))
@@ -168,20 +204,16 @@ def run_sweep(
     if store is not None:
         chunk_store = ChunkStore(store, {"fingerprint": spec.fingerprint(), "chunk_size": chunk,
                                          "n_members": n, "parameters": list(members)},
-                                 writer=jax.process_index() == 0)
-        # Decided once, before anything is written, so that every host agrees.
+                                 shared=n_owners > 1)
         finished = chunk_store.finished(n_chunks)
+    own = [i for i in range(n_chunks) if i % n_owners == rank]
+    todo = [i for i in own if i not in finished]
 
     results: list[dict[str, np.ndarray] | None] = [None] * n_chunks
-    for i in finished:
-        results[i] = chunk_store.load(i, indices(i))
-
     names = None
-    with tqdm(total=n_chunks, initial=len(finished), disable=not progress, unit="chunk",
-              desc="sweep") as bar:
-        for i in range(n_chunks):
-            if results[i] is not None:
-                continue
+    with tqdm(total=len(own), initial=len(own) - len(todo), disable=not progress, unit="chunk",
+              desc="sweep" if n_owners == 1 else f"sweep {rank}/{n_owners}") as bar:
+        for i in todo:
             index = indices(i)
             padded = np.concatenate([index, np.full(chunk - index.size, index[-1])])
             batch = _place({name: values[padded] for name, values in members.items()}, sharding)
@@ -194,11 +226,27 @@ def run_sweep(
                     raise ValueError(f"outputs of fn must not be named like a parameter, "
                                      f"'case' or 'failed' (got {sorted(clash)})")
             if chunk_store is not None:
+                chunk_store.clear(i)
                 chunk_store.save(i, index, outputs)
             results[i] = outputs
             if on_chunk is not None:
                 on_chunk(i, outputs)
             bar.update(1)
+
+    if n_processes > 1:
+        from jax.experimental import multihost_utils
+
+        # Every process's chunks are on disk (atomic_write renames after fsync) once all of
+        # them have passed this point.
+        multihost_utils.sync_global_devices("memjax.run_sweep: chunks stored")
+    if chunk_store is not None:
+        missing = [i for i in range(n_chunks) if results[i] is None]
+        stored = set(chunk_store.finished(n_chunks))
+        if shard is not None and not stored.issuperset(missing):
+            return None
+        for i in missing:
+            results[i] = chunk_store.load(i, indices(i))
+    loaded = n_chunks - len(todo)
 
     keys = list(results[0])
     for i, result in enumerate(results):
@@ -214,9 +262,9 @@ def run_sweep(
     failed = _member_failed(outputs, n)
     outputs[FAILED] = failed
     attrs = {"chunk_size": chunk, "n_chunks": n_chunks,
-             "chunks_computed": n_chunks - len(finished), "chunks_loaded": len(finished),
+             "chunks_computed": len(todo), "chunks_loaded": loaded,
              "n_failed": int(failed.sum()), "n_devices": n_dev}
     dataset = _dataset(spec, outputs, attrs)
-    if chunk_store is not None:
+    if chunk_store is not None and jax.process_index() == 0:
         chunk_store.save_dataset(dataset)
     return dataset
