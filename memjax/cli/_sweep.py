@@ -1,0 +1,367 @@
+"""``memjax sweep scenario.toml``: a random-road sweep of the shimmy model described by a TOML
+file (the format is in docs/command_line.md; an example is examples/shimmy_sweep.toml).
+
+The whole file is checked before anything is computed: a malformed file, an unknown key, a
+value of the wrong type or out of range ends with one line that names the key and what it may
+be (exit code 2). The sweep runs with :func:`memjax.studies.run_sweep` into a store, so a run
+that is interrupted keeps its finished chunks and the same command resumes it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import dataclasses
+import functools
+import io
+import itertools
+import math
+import os
+import tempfile
+import time
+from pathlib import Path
+
+from ._args import UsageError, output_folder
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10: the same parser as the tomli package
+    import tomli as tomllib
+
+#: Grid keys: name -> (unit, what the values must be). The values of a key are one value or a
+#: list of them; the grid is their cartesian product.
+GRID_KEYS = {
+    "load": ("-", "numbers in [0, 1] (load fraction: m_b = 600 + 360 load kg)"),
+    "m_b": ("kg", "numbers > 0 (sprung mass)"),
+    "speed": ("m/s", "numbers > 0"),
+    "road_class": ("ISO 8608", "ISO 8608 class letters 'A'..'H' (or class indices 0..7)"),
+    "gq": ("m^3", "numbers > 0 (G_q(n0) of ISO 8608)"),
+    "seed": ("-", "integers >= 0"),
+    "D": ("m", "numbers > 0"),
+    "d": ("m", "numbers > 0"),
+    "r_h": ("m", "numbers > 0"),
+    "P_h": ("m", "numbers > 0"),
+    "w": ("m", "numbers > 0"),
+    "rho": ("kg/m^3", "numbers > 0"),
+}
+TOP_KEYS = ("duration", "chunk_size", "store", "netcdf", "csv", "shard", "grid", "params")
+#: Units of the outputs of memjax.models.shimmy.shimmy_member, for the CSV header.
+OUTPUT_UNITS = {"BA": "m/s^2", "SWS_L": "m", "SWS_R": "m", "DTL_L": "kN", "DTL_R": "kN",
+                "theta1": "rad", "theta2": "rad", "theta3": "rad", "BRAA": "rad/s^2",
+                "peak_stroke": "m", "liftoff_L": "-", "liftoff_R": "-", "t_final": "s",
+                "status": "-", "failed": "-"}
+#: ShimmyParams fields that [params] may not set: the modules (the mem-inerter geometry is a
+#: grid key) and the horizon (the top-level `duration`).
+NOT_PARAMS = ("meminerter", "tire", "random_duration")
+DEFAULT_CHUNK_SIZE = 8
+
+
+def _type_name(value) -> str:
+    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
+            list: "a list", dict: "a table"}.get(type(value), type(value).__name__)
+
+
+def _bad(key: str, allowed: str, value) -> UsageError:
+    return UsageError(f"{key}: must be {allowed} (got {value!r}, {_type_name(value)})")
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _number(key: str, value, allowed: str, ok=lambda x: True) -> float:
+    if not (_is_number(value) and math.isfinite(value) and ok(value)):
+        raise _bad(key, allowed, value)
+    return float(value)
+
+
+def _integer(key: str, value, allowed: str, ok=lambda x: True) -> int:
+    if not (isinstance(value, int) and not isinstance(value, bool) and ok(value)):
+        raise _bad(key, allowed, value)
+    return value
+
+
+def _path(key: str, value) -> Path:
+    if not (isinstance(value, str) and value.strip()):
+        raise _bad(key, "a non-empty path (a string)", value)
+    return Path(value).expanduser()
+
+
+def _axis(name: str, values) -> list:
+    from ..models.shimmy import ISO8608_GQ
+
+    key = f"grid.{name}"
+    allowed = GRID_KEYS[name][1]
+    items = values if isinstance(values, list) else [values]
+    if not items:
+        raise _bad(key, f"one value or a non-empty list of {allowed}", values)
+    if name == "road_class":
+        letters = list(ISO8608_GQ)
+        out = []
+        for item in items:
+            if isinstance(item, str) and item.upper() in ISO8608_GQ:
+                out.append(letters.index(item.upper()))
+            elif isinstance(item, int) and not isinstance(item, bool) and 0 <= item < 8:
+                out.append(item)
+            else:
+                raise _bad(key, allowed, item)
+        return out
+    if name == "seed":
+        return [_integer(key, item, allowed, lambda x: x >= 0) for item in items]
+    if name == "load":
+        return [_number(key, item, allowed, lambda x: 0 <= x <= 1) for item in items]
+    return [_number(key, item, allowed, lambda x: x > 0) for item in items]
+
+
+def _grid(table, base) -> dict[str, list]:
+    from ..elements import FluidMemInerter
+
+    if not isinstance(table, dict):
+        raise _bad("grid", "a table ([grid]) of parameter lists", table)
+    for name in table:
+        if name not in GRID_KEYS:
+            raise UsageError(f"grid.{name}: unknown key; allowed: {', '.join(GRID_KEYS)}")
+    for a, b in (("load", "m_b"), ("road_class", "gq")):
+        if a in table and b in table:
+            raise UsageError(f"grid.{b}: give grid.{a} or grid.{b}, not both")
+    axes = {name: _axis(name, values) for name, values in table.items()}
+    if not axes:
+        raise UsageError(f"grid: give at least one of {', '.join(GRID_KEYS)}")
+    # The device of every combination of the swept geometry must exist (e.g. 0 < d < D).
+    swept = [name for name in FluidMemInerter.GEOMETRY if name in axes]
+    for values in itertools.product(*(axes[name] for name in swept)):
+        geometry = {name: getattr(base.meminerter, name) for name in FluidMemInerter.GEOMETRY}
+        geometry.update(zip(swept, values))
+        try:
+            FluidMemInerter(**geometry)
+        except ValueError as exc:
+            raise UsageError(f"grid ({', '.join(swept)}): {exc}") from None
+    return axes
+
+
+def _params(table, grid_keys):
+    from ..models.shimmy import SWEEP_STROKE_LIMIT, ShimmyParams
+
+    if not isinstance(table, dict):
+        raise _bad("params", "a table ([params]) of ShimmyParams fields", table)
+    fields = {f.name: f for f in dataclasses.fields(ShimmyParams) if f.name not in NOT_PARAMS}
+    values = {}
+    for name, value in table.items():
+        key = f"params.{name}"
+        if name not in fields:
+            raise UsageError(f"{key}: unknown key; allowed: ShimmyParams fields "
+                             f"{', '.join(fields)}")
+        if isinstance(fields[name].default, bool):
+            if not isinstance(value, bool):
+                raise _bad(key, "true or false", value)
+            values[name] = value
+        else:
+            values[name] = _number(key, value, "a finite number")
+    for param, axes in (("m_b", ("load", "m_b")), ("v", ("speed",))):
+        clash = [a for a in axes if a in grid_keys]
+        if param in values and clash:
+            raise UsageError(f"params.{param}: also set by grid.{clash[0]}; give one of them")
+    values.setdefault("stroke_limit", SWEEP_STROKE_LIMIT)
+    try:
+        return ShimmyParams(**values)
+    except ValueError as exc:
+        raise UsageError(f"params: {exc}") from None
+
+
+def _duration(value) -> float:
+    allowed = ("a number of seconds > 0: a multiple of 1 s, or at most 1 s in steps of "
+               "0.001 s")
+
+    def ok(t):
+        unit = 1.0 if t > 1 else 1e-3
+        n = t / unit
+        return t > 0 and abs(n - round(n)) <= 1e-9 * max(n, 1.0)
+
+    return _number("duration", value, allowed, ok)
+
+
+def _shard(key: str, value) -> tuple[int, int]:
+    allowed = "[i, n]: integers with n >= 1 and 0 <= i < n (this task's share of n)"
+    ok = (isinstance(value, list) and len(value) == 2
+          and all(isinstance(k, int) and not isinstance(k, bool) for k in value)
+          and value[1] >= 1 and 0 <= value[0] < value[1])
+    if not ok:
+        raise _bad(key, allowed, value)
+    return value[0], value[1]
+
+
+def shard_argument(text: str) -> tuple[int, int]:
+    """``I/N``: this task's share of a job array of N tasks (argparse type)."""
+    import argparse
+
+    try:
+        i, n = (int(part) for part in text.split("/"))
+        return _shard("--shard", [i, n])
+    except (ValueError, UsageError):
+        raise argparse.ArgumentTypeError(
+            f"must be I/N with integers N >= 1 and 0 <= I < N (got {text!r})") from None
+
+
+def _output(key: str, value) -> Path:
+    path = _path(key, value)
+    try:
+        output_folder(str(path.parent))
+    except Exception as exc:  # argparse.ArgumentTypeError: one line already
+        raise UsageError(f"{key}: {exc}") from None
+    if path.is_dir():
+        raise UsageError(f"{key}: {str(path)!r} is a folder; give a file name")
+    return path
+
+
+@dataclasses.dataclass
+class Scenario:
+    """A checked scenario file."""
+
+    axes: dict
+    base: object
+    duration: float
+    chunk_size: int
+    store: Path
+    netcdf: Path
+    csv: Path
+    shard: tuple[int, int] | None
+
+
+def read_scenario(path: Path) -> Scenario:
+    """Read and check a scenario file; every mistake raises :class:`UsageError` (one line)."""
+    try:
+        text = Path(path).read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise UsageError(f"cannot read the file ({exc.strerror or exc})") from None
+    except UnicodeDecodeError:
+        raise UsageError("not a UTF-8 text file") from None
+    try:
+        table = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise UsageError(f"not valid TOML: {exc}") from None
+    for key in table:
+        if key not in TOP_KEYS:
+            raise UsageError(f"{key}: unknown key; allowed: {', '.join(TOP_KEYS)}")
+    for key in ("duration", "grid"):
+        if key not in table:
+            raise UsageError(f"{key}: missing; the file must give 'duration' (s) and [grid]")
+    grid_table = table["grid"]
+    params = _params(table.get("params", {}), grid_table if isinstance(grid_table, dict) else {})
+    stem = Path(path).stem
+    return Scenario(
+        axes=_grid(grid_table, params),
+        base=params,
+        duration=_duration(table["duration"]),
+        chunk_size=_integer("chunk_size", table.get("chunk_size", DEFAULT_CHUNK_SIZE),
+                            "an integer >= 1", lambda x: x >= 1),
+        store=_path("store", table.get("store", f"{stem}_store")),
+        netcdf=_output("netcdf", table.get("netcdf", f"{stem}.nc")),
+        csv=_output("csv", table.get("csv", f"{stem}.csv")),
+        shard=_shard("shard", table["shard"]) if "shard" in table else None,
+    )
+
+
+def _atomic_write(path: Path, write) -> None:
+    # The same protocol as the studies' outputs: a temporary file in the same folder, fsync,
+    # os.replace; after a crash the file holds the whole result or its old content.
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        write(tmp)
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def _csv_text(ds, dims) -> str:
+    from ..models.shimmy import ISO8608_GQ
+
+    letters = list(ISO8608_GQ)
+    flat = ds.stack(member=dims)
+    outputs = [name for name in OUTPUT_UNITS if name in ds.data_vars]
+    outputs += sorted(set(ds.data_vars) - set(outputs))
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow([f"{name} [{GRID_KEYS[name][0]}]" for name in dims]
+                    + [f"{name} [{OUTPUT_UNITS.get(name, '-')}]" for name in outputs])
+    columns = {name: flat[name].values for name in (*dims, *outputs)}
+    for j in range(flat.sizes["member"]):
+        row = []
+        for name in dims:
+            value = columns[name][j]
+            row.append(letters[int(value)] if name == "road_class" else repr(value.item()))
+        for name in outputs:
+            value = columns[name][j].item()
+            row.append(str(value).lower() if isinstance(value, bool) else repr(value))
+        writer.writerow(row)
+    return buffer.getvalue()
+
+
+def sweep(args) -> int:
+    import numpy as np
+
+    from ..models.shimmy import shimmy_member
+    from ..studies import Grid, run_sweep
+
+    try:
+        scenario = read_scenario(args.scenario)
+    except UsageError as exc:
+        raise UsageError(f"{args.scenario}: {exc}") from None
+    shard = args.shard if args.shard is not None else scenario.shard
+    axes = {name: np.asarray(values, dtype=np.int64 if name in ("seed", "road_class")
+                             else np.float64) for name, values in scenario.axes.items()}
+    fn = functools.partial(shimmy_member, duration=scenario.duration, base=scenario.base)
+    start = time.perf_counter()
+    try:
+        ds = run_sweep(fn, Grid(**axes), chunk_size=scenario.chunk_size, store=scenario.store,
+                       progress=not args.no_progress, shard=shard)
+    except ValueError as exc:
+        if "holds another sweep" in str(exc):
+            raise UsageError(f"store: {exc}") from None
+        raise
+    elapsed = time.perf_counter() - start
+    if ds is None:
+        print(f"memjax sweep: shard {shard[0]}/{shard[1]} done in {elapsed:.0f} s; its chunks "
+              f"are in {scenario.store}; the sweep is not complete yet: the last task to "
+              "finish, or a run without a shard, assembles it")
+        return 0
+    for name in ds.data_vars:
+        if name in OUTPUT_UNITS:
+            ds[name].attrs["units"] = OUTPUT_UNITS[name]
+    for name in ds.dims:
+        ds[name].attrs["units"] = GRID_KEYS[name][0]
+    if "road_class" in ds.dims:
+        ds["road_class"].attrs["long_name"] = "ISO 8608 road class index (0 = A, ..., 7 = H)"
+    ds.attrs["duration_s"] = scenario.duration
+    _atomic_write(scenario.netcdf, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
+    text = _csv_text(ds, list(scenario.axes))
+    _atomic_write(scenario.csv, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
+    n, failed = ds.attrs["n_chunks"], int(ds["failed"].sum())
+    print(f"memjax sweep: {int(np.prod(list(ds.sizes.values())))} members ({failed} failed) "
+          f"in {n} chunks ({ds.attrs['chunks_loaded']} from the store) on "
+          f"{ds.attrs['n_devices']} devices, {elapsed:.0f} s; files:\n  {scenario.netcdf}\n"
+          f"  {scenario.csv}\n  {scenario.store} (the chunks; delete it when done)")
+    return 0
+
+
+def add_parser(subparsers) -> None:
+    """Add ``memjax sweep`` to the subcommands."""
+    p = subparsers.add_parser(
+        "sweep", help="a sweep of the shimmy model from a TOML scenario file",
+        description="Run a random-road sweep of the shimmy model (load, speed, ISO 8608 road "
+        "class, seed, mem-inerter geometry) described by a TOML file; write a NetCDF file and "
+        "a CSV summary (one row per member). Finished chunks are kept in the store: running "
+        "the same command again resumes. Format: docs/command_line.md.")
+    p.add_argument("scenario", type=Path, help="the scenario file (TOML)")
+    p.add_argument("--shard", type=shard_argument, default=None, metavar="I/N",
+                   help="compute only task I's share of a job array of N tasks (overrides "
+                   "the file's 'shard'), e.g. --shard $SLURM_ARRAY_TASK_ID/8")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=sweep)
