@@ -343,10 +343,10 @@ def sweep(args) -> int:
     _atomic_write(scenario.netcdf, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
     text = _csv_text(ds, list(scenario.axes))
     _atomic_write(scenario.csv, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
-    n, failed = ds.attrs["n_chunks"], int(ds["failed"].sum())
+    n, failed, devices = ds.attrs["n_chunks"], int(ds["failed"].sum()), ds.attrs["n_devices"]
     print(f"memjax sweep: {int(np.prod(list(ds.sizes.values())))} members ({failed} failed) "
-          f"in {n} chunks ({ds.attrs['chunks_loaded']} from the store) on "
-          f"{ds.attrs['n_devices']} devices, {elapsed:.0f} s; files:\n  {scenario.netcdf}\n"
+          f"in {n} chunks ({ds.attrs['chunks_loaded']} from the store) on {devices} "
+          f"device{'s' if devices != 1 else ''}, {elapsed:.0f} s; files:\n  {scenario.netcdf}\n"
           f"  {scenario.csv}\n  {scenario.store} (the chunks; delete it when done)")
     return 0
 

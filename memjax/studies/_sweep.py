@@ -119,8 +119,8 @@ def run_sweep(
     store by then, in which case it assembles, writes ``sweep.nc`` and returns the Dataset; so
     the last task to finish, or a later call without `shard` (which computes whatever is still
     missing), assembles the result. A task killed on the way is resumed by running it again.
-    Every task must run the same ``fn``, spec and chunk size (the manifest checks the last two)
-    on the same number of devices.
+    Every task must run the same ``fn`` (not checked) on the same spec and chunk size and the
+    same number of devices (the manifest checks the spec and the rounded chunk size).
 
     **Several processes (``jax.distributed``).** After ``jax.distributed.initialize(...)`` in
     every process of the same script (``jax.process_count() > 1``), chunk ``c`` goes to process
@@ -151,7 +151,8 @@ def run_sweep(
     - `chunk_size`: members per compiled call (rounded up to a multiple of the device count).
     - `store`: directory for resumable on-disk results, or ``None``.
     - `progress`: show a tqdm progress bar over chunks.
-    - `devices`: devices to shard each chunk over (default ``jax.devices()``).
+    - `devices`: devices to shard each chunk over (default ``jax.devices()``; under
+      ``jax.distributed`` ``jax.local_devices()``, and only this process's are allowed).
     - `on_chunk`: called as ``on_chunk(i, outputs)`` after chunk ``i`` was computed (and
       stored), with its outputs (padding dropped); not called for chunks loaded from the store.
     - `shard`: ``(i, n)``, this job's share of a job array (see above; needs `store`), or

@@ -82,7 +82,7 @@ def test_second_run_loads_the_sweep_program_from_the_cache(tmp_path, memjax_cli)
     first = memjax_cli("sweep", "s.toml", "--no-progress", cwd=tmp_path, **env)
     t_first = time.perf_counter() - start
     assert first.returncode == 0, first.stderr[-3000:]
-    assert f"on {CORES} devices" in first.stdout
+    assert f"on {CORES} device" in first.stdout
     written = _entries(memjax_cli.cache)
     assert any(name.startswith("jit__run_chunk-") for name in written), sorted(written)
 

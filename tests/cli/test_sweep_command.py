@@ -147,3 +147,24 @@ def test_missing_file_and_bad_shard_option(tmp_path, memjax_cli):
     assert out.returncode == 2 and "Traceback" not in out.stderr
     assert out.stderr.splitlines()[-1] == ("memjax sweep: error: argument --shard: must be I/N "
                                            "with integers N >= 1 and 0 <= I < N (got '3/2')")
+
+
+def test_job_array_tasks_then_the_last_one_writes_the_files(tmp_path, memjax_cli):
+    """Two tasks of a job array (--shard I/N) on one store: the first stores its chunk and
+    says the sweep is incomplete; the second completes it and writes both files."""
+    text = _replace("speed = [10.0]", "speed = [10.0, 20.0]")
+    (tmp_path / "s.toml").write_text(text.replace("chunk_size = 2", "chunk_size = 1"))
+    env = {"XLA_FLAGS": "--xla_force_host_platform_device_count=1", "EQX_ON_ERROR": "nan"}
+    first = memjax_cli("sweep", "s.toml", "--shard", "1/2", "--no-progress", cwd=tmp_path,
+                       **env)
+    assert first.returncode == 0, first.stderr
+    assert "shard 1/2 done" in first.stdout and "not complete yet" in first.stdout
+    assert sorted(p.name for p in (tmp_path / "store").glob("chunk_*")) == ["chunk_000001.npz"]
+    assert not (tmp_path / "out.nc").exists()
+    second = memjax_cli("sweep", "s.toml", "--shard", "0/2", "--no-progress", cwd=tmp_path,
+                        **env)
+    assert second.returncode == 0, second.stderr
+    assert "2 members (0 failed) in 2 chunks (1 from the store) on 1 device," in second.stdout
+    ds = xr.open_dataset(tmp_path / "out.nc", engine="h5netcdf").load()
+    assert ds["speed"].values.tolist() == [10.0, 20.0] and np.all(ds["status"].values == 0)
+    assert len((tmp_path / "out.csv").read_text().splitlines()) == 3
