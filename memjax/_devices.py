@@ -11,9 +11,17 @@ from __future__ import annotations
 
 import os
 
-#: The flags of the default layout; ``{cores}`` is ``os.cpu_count()``.
+#: The flags of the default layout; ``{cores}`` is :func:`cores`.
 LAYOUT = ("--xla_force_host_platform_device_count={cores} "
           "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
+
+
+def cores() -> int:
+    """The cores this process may run on (a job scheduler's limit counts), not the machine's."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
 
 
 def default_cpu_layout() -> bool:
@@ -26,6 +34,6 @@ def default_cpu_layout() -> bool:
     flags = os.environ.get("XLA_FLAGS", "")
     if "xla_force_host_platform_device_count" in flags:
         return False
-    layout = LAYOUT.format(cores=os.cpu_count() or 1)
+    layout = LAYOUT.format(cores=cores())
     os.environ["XLA_FLAGS"] = f"{flags} {layout}".strip()
     return True
