@@ -2,7 +2,7 @@ import os
 
 # One XLA CPU device, the layout the tests state their chunk sizes and device counts for:
 # memjax's import-time default (one device per core) is switched off for the test session
-# and its subprocesses; tests/test_devices.py checks that default in a fresh process.
+# and its subprocesses; tests/engine/test_devices.py checks that default in a fresh process.
 os.environ["MEMJAX_CPU_LAYOUT"] = "off"
 
 import jax  # noqa: E402

@@ -113,8 +113,9 @@ def test_cited_paths_exist(folder):
     missing = []
     for path in files:
         text = path.read_text(encoding="utf-8")
-        if "NOTES.md" in text:
-            missing.append(f"{path.relative_to(ROOT)}: cites NOTES.md (not in the repository)")
+        if re.search(r"\bNOTES\b", text):
+            missing.append(f"{path.relative_to(ROOT)}: cites NOTES (the team's notes on the "
+                           "paper, not in the repository)")
         for cited in _CITED.findall(text):
             cited = cited.rstrip(".")
             if not (ROOT / cited).exists():

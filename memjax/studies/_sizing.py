@@ -33,7 +33,7 @@ named in `free`). Feasibility has two parts:
   is reached, at the price of a barrier optimum of order ``μ / |dJ/ds|`` inside the constraint
   and, with momentum optimisers such as Adam at a fixed learning rate, of iterates bouncing
   off the steep barrier (docs/performance.md has a measurement on the stroke-bound Figure 4
-  problem of ``tests/test_sizing.py``).
+  problem of ``tests/studies/test_sizing.py``).
 
 The reported optimum is the iterate with the lowest objective ``J`` (all iterates are feasible).
 """

@@ -148,7 +148,7 @@ def run_sweep(
     **Several devices.** The chunk's batch axis is sharded over `devices` with
     ``NamedSharding(Mesh(devices, ("batch",)), PartitionSpec("batch"))``: the inputs are placed
     with ``jax.device_put`` and ``jit`` partitions the vmapped function (results equal the
-    single-device ones; see ``tests/test_sweep.py``). ``chunk_size`` is rounded up to a multiple
+    single-device ones; see ``tests/studies/test_sweep.py``). ``chunk_size`` is rounded up to a multiple
     of the device count.
 
     **Several jobs (job array).** With ``shard=(i, n)`` and a `store` on a file system that

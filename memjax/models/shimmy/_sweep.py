@@ -26,7 +26,7 @@ A restart re-forms the momentum ``Π = M v + h`` of the momentum formulation fro
 that is the same ``Π`` up to rounding (about 1e-13 relative), and the steps of every segment lie
 on the same equal-step grid as a single run's, so the segmented run equals one
 :func:`~memjax.models.shimmy.simulate_shimmy` call over the whole horizon to rounding
-(``tests/test_shimmy_sweep.py`` checks 1e-9 relative).
+(``tests/studies/test_shimmy_sweep.py`` checks 1e-9 relative).
 """
 
 from __future__ import annotations
@@ -286,7 +286,7 @@ def shimmy_batch(
     that :func:`memjax.studies.run_sweep` takes for ``shimmy_member`` (``shimmy_member.batched``).
 
     The same runs and the same summaries as ``jax.vmap(shimmy_member)`` (equal to rounding;
-    ``tests/test_shimmy_sweep.py``), computed by one :func:`memjax.simulate_batch` over the
+    ``tests/studies/test_shimmy_sweep.py``), computed by one :func:`memjax.simulate_batch` over the
     whole horizon with the summaries folded in inside its loop (:class:`memjax.Mean` of the
     squared signals and lift-off flags, :class:`memjax.Extrema` of the strokes), so that the
     memory does not grow with the horizon either.

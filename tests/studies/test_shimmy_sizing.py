@@ -29,7 +29,7 @@ WEIGHTS = jnp.full(4, 0.25)
 BOUNDS = {"D": (0.04, 0.07), "P_h": (0.008, 0.03), "r_h": (0.003, 0.008)}
 # [m]: the peak stroke over the 2 s design runs must stay below w/2 − 0.025 = 25 mm, half the
 # usable stroke: the massless nodes drift (NOTES.md §5), and 10 s runs on class B roads use up
-# the other half (tests/test_shimmy_sweep.py). It is about 20.5 mm for b0 up to 500 kg/m and
+# the other half (tests/studies/test_shimmy_sweep.py). It is about 20.5 mm for b0 up to 500 kg/m and
 # less above, so the constraint is inactive and the optimum is interior: the inertance that
 # minimises the body acceleration, b0 ≈ 104 kg/m (against 412 kg/m for Table 1).
 MARGIN = 0.025

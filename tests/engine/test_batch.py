@@ -11,11 +11,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import fluid_system
 
 import memjax
 import memjax.engine._batch
 import memjax.engine._slots
-from memjax import IntegratedLagrangian, elementwise_batch, simulate, simulate_batch
+from memjax import elementwise_batch, simulate, simulate_batch
 from memjax.elements import FluidMemInerter
 
 B = 5
@@ -123,23 +124,7 @@ def test_reverse_mode_is_detected_from_the_inputs():
 
 
 # -- simulate_batch against jax.vmap(simulate) ------------------------------------------------
-M, K, C = 10.0, 1000.0, 5.0
-
-
-def _system():
-    def lbar(t, zeta, zeta_dot, device):
-        return (device.co_energy(zeta_dot[0]) + 0.5 * M * zeta_dot[0] ** 2
-                - 0.5 * K * zeta[0] ** 2)
-
-    def dbar(t, zeta, zeta_dot, device):
-        return 0.5 * C * zeta_dot[0] ** 2
-
-    return IntegratedLagrangian(
-        lbar, 1, dissipation=dbar,
-        constraints={"stroke x < w/2": lambda t, s, device: device.stroke_margin(s.x[0])})
-
-
-SYSTEM = _system()
+SYSTEM = fluid_system()
 STEPS = 200
 TS = jnp.linspace(0.0, 1.0, STEPS + 1)  # a save time on every step: same failure times
 V0 = jnp.array([0.1, 3.0, 0.12, 0.05])  # member 1 runs into the stroke limit

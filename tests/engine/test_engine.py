@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import FLUID, C, K, M, fluid_system
 
 import memjax
 from memjax import ClassicalLagrangian, IntegratedLagrangian, simulate
@@ -17,9 +18,7 @@ from memjax.elements import FluidMemInerter
 
 # The Figure 4 system: a mem-inerter (the Table 1 fluid device), a mass M, a spring k and,
 # optionally, a damper c in parallel.
-FLUID = FluidMemInerter()
 B0, W = float(FLUID.b0), float(FLUID.w)
-M, K, C = 10.0, 1000.0, 5.0
 
 
 def delta(x):  # eq 52, written out again here so that the test does not trust the library
@@ -199,18 +198,6 @@ def test_momentum_and_force_formulations_agree():
 
 
 # --- gradients through the simulation w.r.t. the mem-inerter geometry -----------------------
-def fluid_system():
-    def lbar(t, zeta, zeta_dot, device):
-        return device.co_energy(zeta_dot[0]) + 0.5 * M * zeta_dot[0] ** 2 - 0.5 * K * zeta[0] ** 2
-
-    def dbar(t, zeta, zeta_dot, device):
-        return 0.5 * C * zeta_dot[0] ** 2
-
-    return IntegratedLagrangian(
-        lbar, 1, dissipation=dbar,
-        constraints={"stroke x < w/2": lambda t, s, device: device.stroke_margin(s.x[0])})
-
-
 def test_grad_wrt_geometry_matches_finite_differences():
     system = fluid_system()
     state0 = system.initial_state([0.0], [0.1])  # peak stroke ≈ 0.02 m, inside w/2

@@ -1,0 +1,28 @@
+"""Systems and helpers shared by the tests (one definition each, as diffrax/test/helpers.py).
+
+`import helpers` works from every test folder: the root conftest's folder is on ``sys.path``.
+"""
+
+import memjax
+from memjax.elements import FluidMemInerter
+
+#: The Figure 4 system's mass [kg], spring [N/m] and damper [N·s/m] of the engine tests.
+M, K, C = 10.0, 1000.0, 5.0
+#: The Table 1 device.
+FLUID = FluidMemInerter()
+
+
+def fluid_system() -> memjax.IntegratedLagrangian:
+    """The Figure 4 system (eq 43, damper eq 48) with the mem-inerter in ``args``, so that its
+    geometry is a traced input (gradients, batches of devices), and its stroke constraint."""
+
+    def lbar(t, zeta, zeta_dot, device):
+        return (device.co_energy(zeta_dot[0]) + 0.5 * M * zeta_dot[0] ** 2
+                - 0.5 * K * zeta[0] ** 2)
+
+    def dbar(t, zeta, zeta_dot, device):
+        return 0.5 * C * zeta_dot[0] ** 2
+
+    return memjax.IntegratedLagrangian(
+        lbar, 1, dissipation=dbar,
+        constraints={"stroke x < w/2": lambda t, s, device: device.stroke_margin(s.x[0])})
