@@ -148,8 +148,8 @@ def run_sweep(
     **Several devices.** The chunk's batch axis is sharded over `devices` with
     ``NamedSharding(Mesh(devices, ("batch",)), PartitionSpec("batch"))``: the inputs are placed
     with ``jax.device_put`` and ``jit`` partitions the vmapped function (results equal the
-    single-device ones; see ``tests/studies/test_sweep.py``). ``chunk_size`` is rounded up to a multiple
-    of the device count.
+    single-device ones; see ``tests/studies/test_sweep.py``). ``chunk_size`` is rounded up to a
+    multiple of the device count.
 
     **Several jobs (job array).** With ``shard=(i, n)`` and a `store` on a file system that
     every task sees, task ``i`` of ``n`` computes only the chunks ``c`` with ``c % n == i``

@@ -109,6 +109,31 @@ def _intervals(name: str, total: float, unit: float) -> int:
     return int(round(n))
 
 
+def _setup(base, duration, substeps):
+    """The system, the base parameters and the horizon of a sweep run, built outside any trace
+    also when first called inside one (under ``jax.jit`` every array operation is staged; the
+    defaults must be concrete numbers here, and the mass structure is detected eagerly)."""
+    if not (isinstance(substeps, int) and substeps >= 1):
+        raise ValueError(f"substeps must be an integer >= 1 (got {substeps!r})")
+    with jax.ensure_compile_time_eval():
+        base = ShimmyParams(stroke_limit=SWEEP_STROKE_LIMIT) if base is None else base
+        duration = float(base.random_duration) if duration is None else float(duration)
+        return integrated_system(), base, duration
+
+
+def _member_run(system, member, base, stroke_limit, duration, road_dt):
+    """``(state0, (params, road))`` of one member: its parameters over `base`, its road of
+    eq 80 from ``jax.random.key(seed)`` and its initial state."""
+    params, gq = _params(member, base)
+    if stroke_limit is not None:
+        params = eqx.tree_at(lambda p: p.stroke_limit, params,
+                             jnp.asarray(stroke_limit, jnp.result_type(float)))
+    road = random_road(_key(member.get("seed", 0)), params=params, speed=params.v, gq=gq,
+                       duration=duration, dt=road_dt)
+    x0, v0, aux0 = params.initial_coordinates()
+    return system.initial_state(x0, v0, aux0), (params, road)
+
+
 def shimmy_member(
     member: Mapping,
     adjoint: diffrax.AbstractAdjoint | None = None,
@@ -178,30 +203,13 @@ def shimmy_member(
     the stroke status, where its integration is still resolved (``B ≥ 0.1 B(0)``, time constant
     at least 3 times the step's stability limit), and every value of the sweep is reproducible.
     """
-    # Built outside any trace, also when first called inside one (under jax.jit every array
-    # operation is staged, and the defaults must be concrete numbers here).
-    with jax.ensure_compile_time_eval():
-        base = ShimmyParams(stroke_limit=SWEEP_STROKE_LIMIT) if base is None else base
-        duration = float(base.random_duration) if duration is None else float(duration)
+    system, base, duration = _setup(base, duration, substeps)
     segment = min(float(segment), duration)
     n_segments = _intervals("duration", duration, segment)
     road_steps = _intervals("segment", segment, road_dt)
     n_save = _intervals("segment", segment, save_dt)
-    if not (isinstance(substeps, int) and substeps >= 1):
-        raise ValueError(f"substeps must be an integer >= 1 (got {substeps!r})")
-    with jax.ensure_compile_time_eval():
-        # Built (and its mass structure detected) eagerly, also when first called in a trace.
-        system = integrated_system()
-
-    params, gq = _params(member, base)
-    if stroke_limit is not None:
-        params = eqx.tree_at(lambda p: p.stroke_limit, params,
-                             jnp.asarray(stroke_limit, jnp.result_type(float)))
-    road = random_road(_key(member.get("seed", 0)), params=params, speed=params.v, gq=gq,
-                       duration=duration, dt=road_dt)
-    args = (params, road)
-    x0, v0, aux0 = params.initial_coordinates()
-    state0 = system.initial_state(x0, v0, aux0)
+    state0, args = _member_run(system, member, base, stroke_limit, duration, road_dt)
+    params, road = args
     offsets = save_dt * np.arange(n_save + 1)  # both ends of the segment
     zero = jnp.zeros((), float)
     sums0 = {"sq": jnp.zeros(len(INDICATORS)), "count": zero, "liftoff": jnp.zeros(2),
@@ -304,28 +312,13 @@ def shimmy_batch(
     The outputs of :func:`shimmy_member`, each with a leading batch axis.
     """
     del segment
-    with jax.ensure_compile_time_eval():
-        base = ShimmyParams(stroke_limit=SWEEP_STROKE_LIMIT) if base is None else base
-        duration = float(base.random_duration) if duration is None else float(duration)
-        system = integrated_system()
+    system, base, duration = _setup(base, duration, substeps)
     road_steps = _intervals("duration", duration, road_dt)
     n_save = _intervals("duration", duration, save_dt)
-    if not (isinstance(substeps, int) and substeps >= 1):
-        raise ValueError(f"substeps must be an integer >= 1 (got {substeps!r})")
     size = int(np.shape(next(iter(members.values())))[0])
-
-    def member_args(member):
-        params, gq = _params(member, base)
-        if stroke_limit is not None:
-            params = eqx.tree_at(lambda p: p.stroke_limit, params,
-                                 jnp.asarray(stroke_limit, jnp.result_type(float)))
-        road = random_road(_key(member.get("seed", 0)), params=params, speed=params.v, gq=gq,
-                           duration=duration, dt=road_dt)
-        x0, v0, aux0 = params.initial_coordinates()
-        return system.initial_state(x0, v0, aux0), (params, road)
-
     members = {name: jnp.broadcast_to(jnp.asarray(v), (size,)) for name, v in members.items()}
-    states, args = jax.vmap(member_args)(members)
+    states, args = jax.vmap(lambda member: _member_run(system, member, base, stroke_limit,
+                                                       duration, road_dt))(members)
     ts = save_dt * np.arange(n_save + 1)
     sol = simulate_batch(system, states, args, t1=duration, ts=ts, steps=road_steps * substeps,
                          save_fn=_sweep_signals, reduction=_SweepSums())
