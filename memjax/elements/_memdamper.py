@@ -20,10 +20,12 @@ class AbstractMemDamper(eqx.Module):
     terminals (paper Section 2). Differentiating in time gives f = C_M(x) v with the incremental
     mem-damping C_M = dp̂/dx (eq 6).
 
-    Subclasses implement `momentum` (with p̂(0) = 0 and C_M(0) > 0); `damping` comes from
-    autodiff, `integrated_dissipation` from 16-point Gauss-Legendre quadrature and
-    `co_dissipation` from a 20-step Newton inverse (see `memjax.elements._common`), unless
-    overridden in closed form. All methods act elementwise on arrays.
+    A concrete (final) subclass implements `momentum` (with p̂(0) = 0 and C_M(0) > 0) and
+    `damping`, `integrated_dissipation` and `displacement`, in closed form or by the generic
+    derivations from `momentum`: :func:`generic_damping` (autodiff), :func:`generic_dissipation`
+    (16-point Gauss-Legendre quadrature) and :func:`generic_damper_displacement` (a 20-step
+    Newton inverse; see `memjax.elements._common`). `force` and `co_dissipation` follow from
+    those. All methods act elementwise on arrays.
     """
 
     @abc.abstractmethod
@@ -39,6 +41,7 @@ class AbstractMemDamper(eqx.Module):
         Momentum p = ∫ f dt [N·s].
         """
 
+    @abc.abstractmethod
     def damping(self, x: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
         """Incremental mem-damping C_M(x) = dp̂/dx (paper eq 6) [N·s/m].
 
@@ -50,7 +53,6 @@ class AbstractMemDamper(eqx.Module):
 
         C_M(x), with the shape of `x`.
         """
-        return jnp.vectorize(jax.grad(self.momentum))(as_float_array(x))
 
     def force(
         self, x: Float[ArrayLike, "*shape"], v: Float[ArrayLike, "*shape"]
@@ -69,6 +71,7 @@ class AbstractMemDamper(eqx.Module):
         x, v = as_float_arrays(x, v)
         return self.damping(x) * v
 
+    @abc.abstractmethod
     def integrated_dissipation(self, x: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
         """Integrated dissipation energy D̄(x) = ∫_0^x p̂(s) ds (paper eq 41) [J·s]: the area
         under the constitutive curve in the p-x plane.
@@ -84,8 +87,8 @@ class AbstractMemDamper(eqx.Module):
 
         D̄(x), with the shape of `x`.
         """
-        return integrate_from_zero(self.momentum, x)
 
+    @abc.abstractmethod
     def displacement(self, p: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
         """Inverse constitutive relation x = x̂(p) on the branch of p̂ through the origin.
 
@@ -97,7 +100,6 @@ class AbstractMemDamper(eqx.Module):
 
         x [m], with the shape of `p`.
         """
-        return newton_inverse(self.momentum, self.damping, p)
 
     def co_dissipation(self, p: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
         """Integrated dissipation co-energy D̄*(p) = ∫ x̂(p) dp = p x − D̄(x) with x = x̂(p)
@@ -114,6 +116,24 @@ class AbstractMemDamper(eqx.Module):
         p = as_float_array(p)
         x = self.displacement(p)
         return p * x - self.integrated_dissipation(x)
+
+
+def generic_damping(element, x):
+    """C_M = dp̂/dx by automatic differentiation of `momentum` 
+    (for elements without a closed form)."""
+    return jnp.vectorize(jax.grad(element.momentum))(as_float_array(x))
+
+
+def generic_dissipation(element, x):
+    """D̄ by Gauss-Legendre quadrature of `momentum` 
+    (for elements without a closed form)."""
+    return integrate_from_zero(element.momentum, x)
+
+
+def generic_damper_displacement(element, p):
+    """x̂(p) by Newton iterations on `momentum` 
+    (for elements without a closed form)."""
+    return newton_inverse(element.momentum, element.damping, p)
 
 
 class LinearDamper(AbstractMemDamper):
@@ -177,3 +197,11 @@ class TaperedMemDamper(AbstractMemDamper):
         """D̄(x) = c0 (x²/2 + x⁴/(12ℓ²)) (paper eq 41)."""
         x = as_float_array(x)
         return self.c0 * (0.5 * x**2 + x**4 / (12 * self.length**2))
+
+    def damping(self, x: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
+        """C_M = dp̂/dx by automatic differentiation of `momentum` (the generic derivation)."""
+        return generic_damping(self, x)
+
+    def displacement(self, p: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
+        """x̂(p) by Newton iterations on `momentum` (the generic derivation)."""
+        return generic_damper_displacement(self, p)

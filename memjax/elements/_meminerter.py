@@ -22,10 +22,12 @@ class AbstractMemInerter(eqx.Module):
     x of its terminals (paper eqs 3-4). Its momentum is p = B_M(x) v (eq 4) and its force is
     f = B_M ẍ + Ḃ_M ẋ (eq 24).
 
-    Subclasses implement `delta` (with δ̂(0) = 0 and B_M(0) = δ̂'(0) > 0); everything else is
-    derived from it: `inertance` by autodiff, `co_energy` by Gauss-Legendre quadrature of order
-    `memjax.elements._common.QUADRATURE_ORDER` (16) and `energy` through the inverse x̂(δ) by
-    `NEWTON_ITERATIONS` (20) Newton steps. Subclasses with closed forms override those.
+    A concrete (final) subclass implements `delta` (with δ̂(0) = 0 and B_M(0) = δ̂'(0) > 0)
+    and `inertance`, `co_energy` and `displacement`, in closed form or by the generic
+    derivations from `delta`: :func:`generic_inertance` (autodiff), :func:`generic_co_energy`
+    (Gauss-Legendre quadrature of order `memjax.elements._common.QUADRATURE_ORDER`, 16) and
+    :func:`generic_inerter_displacement` (`NEWTON_ITERATIONS`, 20, Newton steps). `momentum`,
+    `force`, `energy` and `classical_co_energy` follow from those.
 
     All methods act elementwise on arrays, so one element can serve a batch of strokes.
     """
@@ -44,6 +46,7 @@ class AbstractMemInerter(eqx.Module):
         Integrated momentum δ [kg·m = N·s²].
         """
 
+    @abc.abstractmethod
     def inertance(self, x: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
         """Incremental mem-inertance B_M(x) = dδ̂/dx (paper eq 4) [kg].
 
@@ -55,7 +58,6 @@ class AbstractMemInerter(eqx.Module):
 
         B_M(x), with the shape of `x`.
         """
-        return jnp.vectorize(jax.grad(self.delta))(as_float_array(x))
 
     def momentum(
         self, x: Float[ArrayLike, "*shape"], v: Float[ArrayLike, "*shape"]
@@ -99,6 +101,7 @@ class AbstractMemInerter(eqx.Module):
         b, b_dot = jax.jvp(self.inertance, (x,), (v,))
         return b * a + b_dot * v
 
+    @abc.abstractmethod
     def co_energy(self, x: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
         """Integrated kinetic co-energy T̄*(x) = ∫_0^x δ̂(s) ds of the mem-inerter (paper eq 35)
         [J·s²]: the area under the constitutive curve in the δ-x plane. In the integrated
@@ -115,8 +118,8 @@ class AbstractMemInerter(eqx.Module):
 
         T̄*(x), with the shape of `x`.
         """
-        return integrate_from_zero(self.delta, x)
 
+    @abc.abstractmethod
     def displacement(self, delta: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
         """Inverse constitutive relation x = x̂(δ) (admittance form, paper Section 2), on the
         branch of δ̂ through the origin where B_M > 0.
@@ -132,7 +135,6 @@ class AbstractMemInerter(eqx.Module):
 
         x [m], with the shape of `delta`.
         """
-        return newton_inverse(self.delta, self.inertance, delta)
 
     def energy(self, delta: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
         """Integrated kinetic energy T̄(δ) = ∫ x̂(δ) dδ = δ x − T̄*(x) with x = x̂(δ): the
@@ -175,6 +177,24 @@ class AbstractMemInerter(eqx.Module):
         return 0.5 * self.inertance(x) * v**2
 
 
+def generic_inertance(element, x):
+    """B_M = dδ̂/dx by automatic differentiation of `delta` 
+    (for elements without a closed form)."""
+    return jnp.vectorize(jax.grad(element.delta))(as_float_array(x))
+
+
+def generic_co_energy(element, x):
+    """T̄* by Gauss-Legendre quadrature of `delta` 
+    (for elements without a closed form)."""
+    return integrate_from_zero(element.delta, x)
+
+
+def generic_inerter_displacement(element, delta):
+    """x̂(δ) by Newton iterations on `delta` 
+    (for elements without a closed form)."""
+    return newton_inverse(element.delta, element.inertance, delta)
+
+
 class LinearMemInerter(AbstractMemInerter):
     """A linear mem-inerter δ = b x, i.e. an ordinary inerter p = b v, f = b a (paper Section 2,
     after eq 7). T̄* = ½ b x² is then the familiar ½ b ζ̇² of an inerter in the integrated
@@ -211,8 +231,8 @@ class PolynomialMemInerter(AbstractMemInerter):
     """A general nonlinear mem-inerter with a polynomial constitutive relation
     δ̂(x) = Σ_{k=1}^{K} a_k x^k (so δ̂(0) = 0 and B_M(0) = a_1).
 
-    It deliberately has no closed-form overrides: its inertance, co-energy and energy use the
-    generic autodiff, quadrature and Newton machinery of `AbstractMemInerter` (exact to
+    It deliberately has no closed forms: its inertance, co-energy and energy use the generic
+    autodiff, quadrature and Newton derivations (:func:`generic_inertance`, ... ; exact to
     rounding for K <= 31), so it is the reference instance of that machinery. `energy` and
     `displacement` need δ to lie on the monotone branch of δ̂ through the origin.
 
@@ -238,6 +258,18 @@ class PolynomialMemInerter(AbstractMemInerter):
         """δ̂(x) = Σ_k a_k x^k = x · polyval(a_K, ..., a_1; x)."""
         x = as_float_array(x)
         return x * jnp.polyval(self.coeffs[::-1], x)
+
+    def inertance(self, x: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
+        """B_M = dδ̂/dx by automatic differentiation of `delta` (the generic derivation)."""
+        return generic_inertance(self, x)
+
+    def co_energy(self, x: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
+        """T̄* by Gauss-Legendre quadrature of `delta` (the generic derivation)."""
+        return generic_co_energy(self, x)
+
+    def displacement(self, delta: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
+        """x̂(δ) by Newton iterations on `delta` (the generic derivation)."""
+        return generic_inerter_displacement(self, delta)
 
 
 class FluidMemInerter(AbstractMemInerter):

@@ -20,10 +20,12 @@ class AbstractMemSpring(eqx.Module):
     terminals (paper eqs 5, 7). Differentiating in time gives f = K_M(ζ) x with the incremental
     mem-stiffness K_M = dp̂/dζ (eq 7).
 
-    Subclasses implement `momentum` (with p̂(0) = 0 and K_M(0) > 0); `stiffness` comes from
-    autodiff, `integrated_energy` from 16-point Gauss-Legendre quadrature and `co_energy` from
-    a 20-step Newton inverse (see `memjax.elements._common`), unless overridden in closed form.
-    All methods act elementwise on arrays.
+    A concrete (final) subclass implements `momentum` (with p̂(0) = 0 and K_M(0) > 0) and
+    `stiffness`, `integrated_energy` and `absement`, in closed form or by the generic
+    derivations from `momentum`: :func:`generic_stiffness` (autodiff),
+    :func:`generic_spring_energy` (16-point Gauss-Legendre quadrature) and
+    :func:`generic_absement` (a 20-step Newton inverse; see `memjax.elements._common`).
+    `force` and `co_energy` follow from those. All methods act elementwise on arrays.
     """
 
     @abc.abstractmethod
@@ -39,6 +41,7 @@ class AbstractMemSpring(eqx.Module):
         Momentum p = ∫ f dt [N·s].
         """
 
+    @abc.abstractmethod
     def stiffness(self, zeta: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
         """Incremental mem-stiffness K_M(ζ) = dp̂/dζ (paper eq 7) [N/m].
 
@@ -50,7 +53,6 @@ class AbstractMemSpring(eqx.Module):
 
         K_M(ζ), with the shape of `zeta`.
         """
-        return jnp.vectorize(jax.grad(self.momentum))(as_float_array(zeta))
 
     def force(
         self, zeta: Float[ArrayLike, "*shape"], x: Float[ArrayLike, "*shape"]
@@ -69,6 +71,7 @@ class AbstractMemSpring(eqx.Module):
         zeta, x = as_float_arrays(zeta, x)
         return self.stiffness(zeta) * x
 
+    @abc.abstractmethod
     def integrated_energy(self, zeta: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
         """Integrated potential energy V̄(ζ) = ∫_0^ζ p̂(s) ds (paper eq 38) [J·s²]: the area
         under the constitutive curve in the p-ζ plane, the V̄ of L̄ = T̄* − V̄ (eq 46).
@@ -81,8 +84,8 @@ class AbstractMemSpring(eqx.Module):
 
         V̄(ζ), with the shape of `zeta`.
         """
-        return integrate_from_zero(self.momentum, zeta)
 
+    @abc.abstractmethod
     def absement(self, p: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
         """Inverse constitutive relation ζ = ζ̂(p) on the branch of p̂ through the origin.
 
@@ -94,7 +97,6 @@ class AbstractMemSpring(eqx.Module):
 
         ζ [m·s], with the shape of `p`.
         """
-        return newton_inverse(self.momentum, self.stiffness, p)
 
     def co_energy(self, p: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
         """Integrated potential co-energy V̄*(p) = ∫ ζ̂(p) dp = p ζ − V̄(ζ) with ζ = ζ̂(p)
@@ -111,6 +113,24 @@ class AbstractMemSpring(eqx.Module):
         p = as_float_array(p)
         zeta = self.absement(p)
         return p * zeta - self.integrated_energy(zeta)
+
+
+def generic_stiffness(element, zeta):
+    """K_M = dp̂/dζ by automatic differentiation of `momentum` 
+    (for elements without a closed form)."""
+    return jnp.vectorize(jax.grad(element.momentum))(as_float_array(zeta))
+
+
+def generic_spring_energy(element, zeta):
+    """V̄ by Gauss-Legendre quadrature of `momentum` 
+    (for elements without a closed form)."""
+    return integrate_from_zero(element.momentum, zeta)
+
+
+def generic_absement(element, p):
+    """ζ̂(p) by Newton iterations on `momentum` 
+    (for elements without a closed form)."""
+    return newton_inverse(element.momentum, element.stiffness, p)
 
 
 class LinearSpring(AbstractMemSpring):
@@ -170,3 +190,11 @@ class CubicMemSpring(AbstractMemSpring):
         """V̄(ζ) = ½ k ζ² + ¼ k3 ζ⁴ (paper eq 38)."""
         zeta = as_float_array(zeta)
         return 0.5 * self.k * zeta**2 + 0.25 * self.k3 * zeta**4
+
+    def stiffness(self, zeta: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
+        """K_M = dp̂/dζ by automatic differentiation of `momentum` (the generic derivation)."""
+        return generic_stiffness(self, zeta)
+
+    def absement(self, p: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
+        """ζ̂(p) by Newton iterations on `momentum` (the generic derivation)."""
+        return generic_absement(self, p)

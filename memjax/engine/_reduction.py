@@ -24,8 +24,8 @@ from ._custom_types import PyTree
 class AbstractReduction(eqx.Module):
     """A summary over the save times of what a run saves (one member's view).
 
-    Subclasses define :meth:`init` and :meth:`update`, and optionally :meth:`finish`; all
-    three see one member's values (the leaves that `save_fn` returns at one time) and must be
+    Subclasses define :meth:`init`, :meth:`update` and :meth:`finish`; all three see one
+    member's values (the leaves that `save_fn` returns at one time) and must be
     written with JAX operations.
     """
 
@@ -38,9 +38,10 @@ class AbstractReduction(eqx.Module):
     def update(self, acc: PyTree, value: PyTree) -> PyTree:
         """The accumulator after one more save time with saved value `value`."""
 
+    @abc.abstractmethod
     def finish(self, acc: PyTree) -> PyTree:
-        """The result from the accumulator after the last save time the run reached."""
-        return acc
+        """The result from the accumulator after the last save time the run reached (return
+        `acc` itself where the accumulator is the result)."""
 
 
 class Extrema(AbstractReduction):
@@ -58,6 +59,9 @@ class Extrema(AbstractReduction):
         high, low = acc
         return (jax.tree_util.tree_map(jnp.maximum, high, value),
                 jax.tree_util.tree_map(jnp.minimum, low, value))
+
+    def finish(self, acc):
+        return acc
 
 
 class Mean(AbstractReduction):

@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 from memjax.elements import (
-    AbstractMemDamper,
     AbstractMemInerter,
     AbstractMemSpring,
     CubicMemSpring,
@@ -22,6 +21,11 @@ from memjax.elements import (
     LinearSpring,
     PolynomialMemInerter,
     TaperedMemDamper,
+    generic_co_energy,
+    generic_dissipation,
+    generic_inertance,
+    generic_inerter_displacement,
+    generic_spring_energy,
 )
 
 # Table 1 of the paper.
@@ -41,15 +45,24 @@ def _table1_numpy(x):
 
 
 class _TanhMemInerter(AbstractMemInerter):
-    """δ̂(x) = b ℓ tanh(x/ℓ): a non-polynomial mem-inerter with no overrides, so every state
-    function goes through the generic quadrature and Newton code. Independent closed forms:
-    B(x) = b sech²(x/ℓ), T̄*(x) = b ℓ² log cosh(x/ℓ), x̂(δ) = ℓ artanh(δ/(b ℓ))."""
+    """δ̂(x) = b ℓ tanh(x/ℓ): a non-polynomial mem-inerter with no closed forms, so every state
+    function goes through the generic autodiff, quadrature and Newton code. Independent closed
+    forms: B(x) = b sech²(x/ℓ), T̄*(x) = b ℓ² log cosh(x/ℓ), x̂(δ) = ℓ artanh(δ/(b ℓ))."""
 
     b: float = 3.0
     ell: float = 0.02
 
     def delta(self, x):
         return self.b * self.ell * jnp.tanh(x / self.ell)
+
+    def inertance(self, x):
+        return generic_inertance(self, x)
+
+    def co_energy(self, x):
+        return generic_co_energy(self, x)
+
+    def displacement(self, delta):
+        return generic_inerter_displacement(self, delta)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -77,7 +90,7 @@ def test_fluid_inertance_over_stroke():
     _, B, _, _, _ = _table1_numpy(xs)
     np.testing.assert_allclose(m.inertance(xs), B, rtol=1e-12)
     # Closed-form B (eq 53) equals the autodiff derivative of δ̂ (eq 52) in the base class.
-    np.testing.assert_allclose(AbstractMemInerter.inertance(m, xs), B, rtol=1e-12)
+    np.testing.assert_allclose(generic_inertance(m, xs), B, rtol=1e-12)
     # dB/dx = −b0 (eq 53).
     dB = jax.vmap(jax.grad(m.inertance))(jnp.asarray(xs))
     np.testing.assert_allclose(dB, -float(m.b0) * np.ones_like(xs), rtol=1e-12)
@@ -88,7 +101,7 @@ def test_fluid_closed_forms_match_generic_base_class():
     xs = jnp.linspace(-0.04, 0.045, 11)
     # T̄* is a cubic, so the 16-point Gauss-Legendre rule is exact up to rounding.
     np.testing.assert_allclose(
-        m.co_energy(xs), AbstractMemInerter.co_energy(m, xs), rtol=1e-13, atol=1e-18
+        m.co_energy(xs), generic_co_energy(m, xs), rtol=1e-13, atol=1e-18
     )
     # Hand integral of eq 52: ∫_0^x (b0/2)(w − s) s ds = (b0/2)(w x²/2 − x³/3).
     b0, w = float(m.b0), TABLE1["w"]
@@ -99,7 +112,7 @@ def test_fluid_closed_forms_match_generic_base_class():
     deltas = m.delta(xs)
     np.testing.assert_allclose(m.displacement(deltas), xs, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(
-        AbstractMemInerter.displacement(m, deltas), xs, rtol=1e-12, atol=1e-15
+        generic_inerter_displacement(m, deltas), xs, rtol=1e-12, atol=1e-15
     )
 
 
@@ -343,8 +356,8 @@ def test_linear_meminerter_is_an_inerter():
     np.testing.assert_allclose(m.co_energy(xs), 0.5 * b * xs**2, rtol=1e-15)
     np.testing.assert_allclose(m.energy(b * xs), 0.5 * b * xs**2, rtol=1e-15)
     # Closed-form overrides agree with the generic base class.
-    np.testing.assert_allclose(AbstractMemInerter.co_energy(m, xs), m.co_energy(xs), rtol=1e-14)
-    np.testing.assert_allclose(AbstractMemInerter.inertance(m, xs), m.inertance(xs), rtol=1e-15)
+    np.testing.assert_allclose(generic_co_energy(m, xs), m.co_energy(xs), rtol=1e-14)
+    np.testing.assert_allclose(generic_inertance(m, xs), m.inertance(xs), rtol=1e-15)
     # For a linear element the classical and integrated forces coincide.
     np.testing.assert_allclose(m.classical_co_energy(xs, v), 0.5 * b * v**2 * np.ones(5))
 
@@ -355,7 +368,7 @@ def test_cubic_memspring():
     zs = jnp.linspace(-0.04, 0.04, 11)
     np.testing.assert_allclose(s.stiffness(zs), k + 3 * k3 * zs**2, rtol=1e-13)
     np.testing.assert_allclose(
-        s.integrated_energy(zs), AbstractMemSpring.integrated_energy(s, zs), rtol=1e-13, atol=1e-18
+        s.integrated_energy(zs), generic_spring_energy(s, zs), rtol=1e-13, atol=1e-18
     )
     np.testing.assert_allclose(s.absement(s.momentum(zs)), zs, rtol=1e-12, atol=1e-16)
     # Eq 40: V̄ + V̄* = p ζ, ζ = dV̄*/dp, p = dV̄/dζ.
@@ -394,7 +407,7 @@ def test_tapered_memdamper():
     np.testing.assert_allclose(dmp.damping(xs), c0 * (1 + (xs / ell) ** 2), rtol=1e-13)
     np.testing.assert_allclose(
         dmp.integrated_dissipation(xs),
-        AbstractMemDamper.integrated_dissipation(dmp, xs),
+        generic_dissipation(dmp, xs),
         rtol=1e-13,
         atol=1e-18,
     )
