@@ -128,9 +128,9 @@ def _figure(path: Path, case: CaseResult, title: str) -> Path:
         ax.set_xlabel("t [s]")
     axes.flat[0].legend(loc="best", fontsize=8)
     if stops:
-        title += "\n" + "; ".join(f"{m} run stopped at t = {t_stop:.3f} s ({case.message[m]}), "
-                                   "dotted line" for m, t_stop in stops.items())
-        title += f"; statistics window [0, {case.window_end:.3f}] s, shaded after it"
+        title += "".join(f"\n{m} run stopped at t = {t_stop:.3f} s (dotted line): "
+                         f"{case.message[m]}" for m, t_stop in stops.items())
+        title += f"\nstatistics window [0, {case.window_end:.3f}] s; shaded after it"
     fig.suptitle(title)
 
     def write(tmp):
