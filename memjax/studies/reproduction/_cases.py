@@ -1,6 +1,10 @@
 """Running the cases of the reproduction: both methods on the pulse (Table 4) and random-road
-(Table 5) cases, each set in one ``jax.vmap`` call per method, with the statistics taken over the
-window both runs reached.
+(Table 5) cases, each set in one batched call per method, with the statistics taken over the
+window both runs reached. The pulse cases run adaptively (``jax.vmap`` of
+``simulate_shimmy``, rtol 1e-8); the random-road cases take the equal steps that
+``simulate_shimmy`` takes on a random road, the whole set in lockstep
+(``memjax.simulate_batch``: the same steps, equal to ``jax.vmap`` of ``simulate_shimmy`` to
+rounding).
 
 Each case is compared over the time both methods reached: if one run stops (e.g. the
 mem-inerter stroke limit), both statistics are taken over ``[0, t_stop − STOP_MARGIN]`` and the
@@ -17,11 +21,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ...engine import simulate_batch
 from ...models.shimmy import (
     INDICATORS,
+    ROAD_SUBSTEPS,
     TABLE5_CASES,
+    RandomRoad,
     ShimmyParams,
     indicator_values,
+    initial_state,
     liftoff_fraction,
     peak_stroke,
     pulse_road,
@@ -110,6 +118,18 @@ def _run_batch(params, roads, ts, t1, method):
     return jax.vmap(one)(params, roads)
 
 
+def _run_lockstep(params, roads, ts, t1, method):
+    """The random-road cases in lockstep: the equal steps of ``simulate_shimmy`` on a random
+    road (``road.dt / ROAD_SUBSTEPS``), the whole batch in one ``memjax.simulate_batch``."""
+    system = system_for(method)
+    steps = int(round(t1 / float(roads.dt))) * ROAD_SUBSTEPS
+    states = jax.vmap(lambda p: initial_state(p, method))(params)
+    sol = simulate_batch(system, states, (params, roads), t1=t1, ts=np.asarray(ts),
+                         steps=steps)
+    # The save times per member, as jax.vmap(simulate) gives them.
+    return eqx.tree_at(lambda s: s.ts, sol, jnp.broadcast_to(sol.ts, sol.valid.shape))
+
+
 @eqx.filter_jit
 def _evaluate_batch(sol_i, sol_c, params, roads, statistic):
     def one(si, sc, p, road):
@@ -154,7 +174,10 @@ def run_cases(names, params, roads, *, t1: float, statistic: str, save_dt: float
     batch_params, batch_roads = _stack(params), _stack(roads)
     sols = {}
     for method in METHODS:
-        sols[method] = _run_batch(batch_params, batch_roads, ts, t1, method)
+        if isinstance(roads[0], RandomRoad):
+            sols[method] = _run_lockstep(batch_params, batch_roads, ts, t1, method)
+        else:
+            sols[method] = _run_batch(batch_params, batch_roads, ts, t1, method)
         jax.block_until_ready(sols[method].status)
         if on_method is not None:
             on_method(method)
