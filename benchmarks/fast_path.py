@@ -29,7 +29,7 @@ solve is set up:
   would be taken from afterwards (``kind="fast_history"`` keeps it, for comparison).
 - **The detected mass-matrix structure** of :func:`memjax.models.shimmy.integrated_system`.
 
-The indicators are those of :mod:`memjax.models.shimmy._indicators` (PTP over the 1 ms save grid of
+The indicators are those of :func:`memjax.models.shimmy.time_series` (PTP over the 1 ms save grid of
 :func:`memjax.models.shimmy.simulate_shimmy`): maximum minus minimum of the saved signals.
 """
 

@@ -7,7 +7,7 @@
   discretised on a geometric grid of rates. The history is then carried by a few dozen
   first-order states that a diffrax solver integrates like any other state
   (:func:`kernel_relaxation` for the scalar test equation; the fractional elements in a
-  model). The same kernel also gives the fast L1 scheme of :mod:`memjax.elements._fast_l1`.
+  model). The same kernel also gives the fast L1 scheme of memjax/elements/_fast_l1.py.
 
 For 0 < α < 1 (n = 1 in eq 15) the left Caputo derivative of a signal ``x`` is the fractional
 integral of order ``1 − α`` of its rate, ``ᶜD^α x = I^(1−α) ẋ`` with

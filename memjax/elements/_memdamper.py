@@ -24,7 +24,7 @@ class AbstractMemDamper(eqx.Module):
     `damping`, `integrated_dissipation` and `displacement`, in closed form or by the generic
     derivations from `momentum`: :func:`generic_damping` (autodiff), :func:`generic_dissipation`
     (16-point Gauss-Legendre quadrature) and :func:`generic_damper_displacement` (a 20-step
-    Newton inverse; see `memjax.elements._common`). `force` and `co_dissipation` follow from
+    Newton inverse; see memjax/elements/_common.py). `force` and `co_dissipation` follow from
     those. All methods act elementwise on arrays.
     """
 

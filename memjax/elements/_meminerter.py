@@ -25,7 +25,7 @@ class AbstractMemInerter(eqx.Module):
     A concrete (final) subclass implements `delta` (with δ̂(0) = 0 and B_M(0) = δ̂'(0) > 0)
     and `inertance`, `co_energy` and `displacement`, in closed form or by the generic
     derivations from `delta`: :func:`generic_inertance` (autodiff), :func:`generic_co_energy`
-    (Gauss-Legendre quadrature of order `memjax.elements._common.QUADRATURE_ORDER`, 16) and
+    (Gauss-Legendre quadrature of order `QUADRATURE_ORDER` of memjax/elements/_common.py, 16) and
     :func:`generic_inerter_displacement` (`NEWTON_ITERATIONS`, 20, Newton steps). `momentum`,
     `force`, `energy` and `classical_co_energy` follow from those.
 

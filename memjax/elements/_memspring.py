@@ -24,7 +24,7 @@ class AbstractMemSpring(eqx.Module):
     `stiffness`, `integrated_energy` and `absement`, in closed form or by the generic
     derivations from `momentum`: :func:`generic_stiffness` (autodiff),
     :func:`generic_spring_energy` (16-point Gauss-Legendre quadrature) and
-    :func:`generic_absement` (a 20-step Newton inverse; see `memjax.elements._common`).
+    :func:`generic_absement` (a 20-step Newton inverse; see memjax/elements/_common.py).
     `force` and `co_energy` follow from those. All methods act elementwise on arrays.
     """
 

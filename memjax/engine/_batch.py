@@ -98,7 +98,7 @@ def _to_leading(tree):
 def _history(first, saved, slots, size, steps):
     """All save values in the order of ``ts``, leaves ``(B, T, ...)``: the initial state's
     (`first`, leaves ``(B, ...)``), then the slots of every step (`saved`, leaves
-    ``(steps, B, K, ...)``; see :func:`memjax.engine._slots.save_slots`)."""
+    ``(steps, B, K, ...)``; see ``save_slots`` in memjax/engine/_slots.py)."""
     k, index = slots.k, slots.index
 
     def leaf(a, s):

@@ -260,7 +260,7 @@ def size_meminerter(
 ) -> SizingResult:
     """Minimise a design objective over the mem-inerter geometry with any optax optimiser.
 
-    See :mod:`memjax.studies._sizing` (the module docstring) for the geometric bounds, their
+    See the docstring of memjax/studies/_sizing.py for the geometric bounds, their
     reparameterisation and the stroke-margin barrier.
 
     **Arguments:**

@@ -1,7 +1,7 @@
 """On-disk persistence of a sweep: one atomically written ``.npz`` per finished chunk, a
 manifest that identifies the sweep, and the final NetCDF file.
 
-Every file is written by :func:`memjax.studies._atomic.atomic_write`: after a crash (even
+Every file is written by :func:`memjax.studies.atomic_write`: after a crash (even
 ``SIGKILL`` or a power cut) a chunk file either holds the whole chunk or does not exist.
 
 Several processes may share one store (a job array, or the processes of a ``jax.distributed``

@@ -186,7 +186,7 @@ def shimmy_member(
 
     ``{name: scalar}``: the RMS of each of :data:`~memjax.models.shimmy.INDICATORS` (``BA`` [m/s²],
     ``SWS_L``, ``SWS_R`` [m], ``DTL_L``, ``DTL_R`` [kN], ``theta1``, ``theta2``, ``theta3``
-    [rad], ``BRAA`` [rad/s²]; definitions in :mod:`memjax.models.shimmy._indicators`, samples
+    [rad], ``BRAA`` [rad/s²]; definitions in :func:`memjax.models.shimmy.time_series`, samples
     ``0, save_dt, ..., duration``), ``peak_stroke`` (largest mem-inerter stroke of either side
     [m]), ``liftoff_L``, ``liftoff_R`` (fraction of the samples with no tire load, ``F_zi ≤ 0``),
     ``t_final`` (end of the run [s]) and ``status`` (0 ok; otherwise the first failure, e.g.

@@ -47,7 +47,7 @@ from ...models.shimmy import (
     simulate_shimmy,
     system_for,
 )
-from .._atomic import write_json, write_text
+from .. import write_json, write_text
 from ._cases import LABELS, LOADS, UNITS, pulse_cases
 
 #: Adam learning rate on the unconstrained variables.

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ...models.shimmy import INDICATORS, TABLE5
-from .._atomic import atomic_write
+from .. import atomic_write
 from ._cases import LABELS, METHODS, RANDOM_CASES, UNITS, CaseResult
 
 

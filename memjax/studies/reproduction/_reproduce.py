@@ -27,7 +27,7 @@ import jax
 import numpy as np
 
 from ...models.shimmy import INDICATORS, TABLE4, TABLE5, ShimmyParams
-from .._atomic import write_json, write_text
+from .. import write_json, write_text
 from ._cases import (
     LABELS,
     LOADS,
