@@ -19,6 +19,10 @@ process or a public function, measured in one run of this script, one after the 
 - ``reproduce_wall_s``, ``reproduce_warm_wall_s``: ``memjax reproduce`` as a process, with an
   empty compilation cache and then again with the cache the first run left;
   ``calibrate_wall_s``: ``memjax calibrate --steps 60``.
+- ``sizing_wall_s``: the mem-inerter sizing of ``tests/studies/test_shimmy_sizing.py`` (30 Adam
+  steps of ``memjax.studies.size_meminerter`` on ``memjax.models.shimmy.ride_objective`` over
+  4 conditions of 2 s), compiled and converged, in a fresh process; ``grid_wall_s`` the
+  10 × 10 × 10 ``memjax.studies.grid_search`` it is compared with.
 """
 
 from __future__ import annotations
@@ -80,6 +84,35 @@ print(json.dumps({"members": n, "duration_s": duration, "wall_s": wall, "warm_s"
 """
 
 
+SIZING_SCRIPT = r"""
+import json, sys, time
+import jax.numpy as jnp, optax
+import memjax
+from memjax.elements import FluidMemInerter
+from memjax.models.shimmy import ride_objective
+from memjax.studies import grid_search, size_meminerter, sizing_mode
+
+quick = sys.argv[1] == "quick"
+objective = ride_objective({"load": 0.5, "speed": jnp.array([10.0, 20.0, 10.0, 20.0]),
+                            "road_class": jnp.array([0, 0, 1, 1]), "seed": jnp.arange(4)},
+                           jnp.full(4, 0.25), duration=2.0)
+bounds = {"D": (0.04, 0.07), "P_h": (0.008, 0.03), "r_h": (0.003, 0.008)}
+steps, n = (3, 3) if quick else (30, 10)
+start = time.perf_counter()
+result = size_meminerter(objective, FluidMemInerter(), optax.adam(0.25), steps=steps,
+                         bounds=bounds, stroke_margin=0.025)
+wall = time.perf_counter() - start
+start = time.perf_counter()
+grid = grid_search(objective, bounds, n, stroke_margin=0.025, chunk_size=25)
+grid_wall = time.perf_counter() - start
+print(json.dumps({"sizing_wall_s": wall, "steps": steps, "objective": result.objective,
+                  "best_step": result.step, "b0": float(result.device.b0),
+                  "mode": sizing_mode(objective, ("D", "P_h", "r_h"), "auto"),
+                  "grid_wall_s": grid_wall, "grid_points": n**3,
+                  "grid_objective": grid.objective}))
+"""
+
+
 def _python_process(code: str, args: list[str], env: dict) -> dict:
     out = subprocess.run([sys.executable, "-c", code, *args], env=env, capture_output=True,
                          text=True, timeout=3600)
@@ -137,11 +170,15 @@ def command_line(quick: bool) -> dict:
             "calibrate_steps": int(steps), "quick": quick}
 
 
+def sizing(quick: bool) -> dict:
+    return _python_process(SIZING_SCRIPT, ["quick" if quick else "full"], _env())
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--out", default=str(HERE / "studies.json"))
-    parser.add_argument("--only", choices=("sweep", "cli"), default=None)
+    parser.add_argument("--only", choices=("sweep", "cli", "sizing"), default=None)
     args = parser.parse_args()
     results = {"machine": {"platform": platform.platform(), "processor": platform.processor(),
                            "cpu_count": os.cpu_count(), "python": platform.python_version(),
@@ -153,6 +190,9 @@ def main() -> None:
     if args.only in (None, "cli"):
         results["command_line"] = command_line(args.quick)
         print(json.dumps(results["command_line"], indent=1))
+    if args.only in (None, "sizing"):
+        results["sizing"] = sizing(args.quick)
+        print(json.dumps(results["sizing"], indent=1))
     results["machine"]["load_average_end"] = os.getloadavg()
     Path(args.out).write_text(json.dumps(results, indent=1) + "\n")
 

@@ -166,12 +166,10 @@ def _params(table, grid_keys):
 
 
 def _duration(value) -> float:
-    allowed = ("a number of seconds > 0: a multiple of 1 s, or at most 1 s in steps of "
-               "0.001 s")
+    allowed = "a number of seconds > 0, a multiple of 0.001 s (the road and save grid)"
 
     def ok(t):
-        unit = 1.0 if t > 1 else 1e-3
-        n = t / unit
+        n = t / 1e-3
         return t > 0 and abs(n - round(n)) <= 1e-9 * max(n, 1.0)
 
     return _number("duration", value, allowed, ok)

@@ -25,6 +25,7 @@ from ._sizing import SizingResult as SizingResult
 from ._sizing import constraint_slacks as constraint_slacks
 from ._sizing import grid_search as grid_search
 from ._sizing import size_meminerter as size_meminerter
+from ._sizing import sizing_mode as sizing_mode
 from ._spec import AbstractSpec as AbstractSpec
 from ._spec import Cases as Cases
 from ._spec import Grid as Grid

@@ -84,9 +84,9 @@ BAD = {
     "unknown params key": (_replace("c4 =", "c44 ="), "params.c44: unknown key; allowed:"),
     "negative duration": (_replace("duration = 0.5", "duration = -2.0"),
                           "duration: must be a number of seconds > 0"),
-    "duration not on the segment grid": (
-        _replace("duration = 0.5", "duration = 2.5"),
-        "a multiple of 1 s, or at most 1 s in steps of 0.001 s (got 2.5"),
+    "duration not on the road grid": (
+        _replace("duration = 0.5", "duration = 2.5004"),
+        "a multiple of 0.001 s (the road and save grid) (got 2.5004"),
     "road class Z": (_replace('["B"]', '["Z"]'),
                      "grid.road_class: must be ISO 8608 class letters 'A'..'H'"),
     "duration as a string": (_replace("duration = 0.5", 'duration = "0.5"'),

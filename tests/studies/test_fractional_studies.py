@@ -36,14 +36,14 @@ DURATION = 0.5
 @pytest.mark.slow
 def test_shimmy_alpha_sweep_and_integer_limit():
     # α swept through run_sweep; α = 1 equals the integer-order shimmy member on the same road
-    # and steps (one segment) to 1e-9 relative (the two formulations, c4 in D̄ or in Q, differ
+    # and steps to 1e-9 relative (the two formulations, c4 in D̄ or in Q, differ
     # by the Tsit5 truncation error only).
     ds = studies.run_sweep(
         lambda m: fractional.shimmy_fractional_member(m, duration=DURATION),
         studies.Cases([{**MEMBER, "alpha": a} for a in (0.5, 1.0)]), chunk_size=2,
         progress=False)
     assert not ds["failed"].values.any()
-    integer = shimmy.shimmy_member(MEMBER, duration=DURATION, segment=DURATION)
+    integer = shimmy.shimmy_member(MEMBER, duration=DURATION)
     for name in shimmy.INDICATORS:
         np.testing.assert_allclose(ds[name].values[1], integer[name], rtol=1e-9)
     assert abs(ds["BA"].values[0] / integer["BA"] - 1) > 1e-2

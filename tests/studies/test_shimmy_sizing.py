@@ -19,7 +19,7 @@ import optax
 import pytest
 
 from memjax.elements import FluidMemInerter
-from memjax.models.shimmy import shimmy_member
+from memjax.models.shimmy import ride_objective
 from memjax.studies import grid_search, size_meminerter
 
 SPEEDS = jnp.array([10.0, 20.0, 10.0, 20.0])
@@ -28,7 +28,7 @@ SEEDS = jnp.arange(4)
 WEIGHTS = jnp.full(4, 0.25)
 BOUNDS = {"D": (0.04, 0.07), "P_h": (0.008, 0.03), "r_h": (0.003, 0.008)}
 # [m]: the peak stroke over the 2 s design runs must stay below w/2 − 0.025 = 25 mm, half the
-# usable stroke: the massless nodes drift (NOTES.md §5), and 10 s runs on class B roads use up
+# usable stroke: the massless nodes drift (docs/paper.md §5), and 10 s runs on class B roads use up
 # the other half (tests/studies/test_shimmy_sweep.py). It is about 20.5 mm for b0 up to 500 kg/m and
 # less above, so the constraint is inactive and the optimum is interior: the inertance that
 # minimises the body acceleration, b0 ≈ 104 kg/m (against 412 kg/m for Table 1).
@@ -36,18 +36,9 @@ MARGIN = 0.025
 START = FluidMemInerter()  # Table 1
 
 
-def objective(device):
-    """Weighted RMS body acceleration [m/s²] over the four conditions, and the peak stroke."""
-    geometry = {name: getattr(device, name) for name in ("D", "d", "r_h", "P_h", "w", "rho")}
-
-    def one(speed, road_class, seed):
-        out = shimmy_member({"load": 0.5, "speed": speed, "road_class": road_class,
-                             "seed": seed, **geometry}, duration=2.0)
-        return out["BA"], out["peak_stroke"], out["status"]
-
-    ba, peak, status = jax.vmap(one)(SPEEDS, CLASSES, SEEDS)
-    # A design whose run stopped (status != 0) is infeasible (its valid window ends early).
-    return jnp.where(jnp.all(status == 0), jnp.sum(WEIGHTS * ba), jnp.inf), jnp.max(peak)
+# Weighted RMS body acceleration [m/s²] over the four conditions, and the peak stroke.
+objective = ride_objective({"load": 0.5, "speed": SPEEDS, "road_class": CLASSES, "seed": SEEDS},
+                           WEIGHTS, duration=2.0)
 
 
 @pytest.mark.slow

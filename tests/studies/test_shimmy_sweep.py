@@ -43,7 +43,7 @@ STROKE_CODES = (Status.FIRST_CONSTRAINT, Status.FIRST_CONSTRAINT + 1)  # left, r
 # Module-level function objects: run_sweep hashes fn by identity, so every sweep of SHORT with
 # the same parameter names, dtypes and chunk size shares one compiled program, and SINGLE is
 # compiled once for every unbatched call.
-SHORT = functools.partial(shimmy_member, duration=1.0, segment=0.25)
+SHORT = functools.partial(shimmy_member, duration=1.0)
 SINGLE = jax.jit(SHORT)
 CHUNK = 6
 # Road classes B and D: at 30 m/s on class D the mem-inerter runs into its stroke limit w/2
@@ -74,9 +74,8 @@ def _compare_with_loop(ds, spec, single):
         kind = "ran" if int(ref["status"]) == 0 else "stopped"
         report[kind][0] += 1
         assert got["status"] == int(ref["status"]), member
-        # The sweep runs each chunk in lockstep on one step grid over the whole horizon
-        # (shimmy_batch), the single run restarts its grid in every segment: the same step
-        # times, computed in a different order, agree to an ulp, not bitwise.
+        # The sweep runs each chunk in lockstep (shimmy_batch on a chunk), the single run is a
+        # batch of one compiled as another program: end times to an ulp, not bitwise.
         np.testing.assert_allclose(got["t_final"], float(ref["t_final"]), rtol=1e-14, atol=0,
                                    err_msg=str(member))
         for name in OUTPUTS:
@@ -96,14 +95,14 @@ def short_sweep():
 
 @pytest.mark.parametrize("case, rtol", [
     ({"load": 1.0, "speed": 10.0, "road_class": 2, "seed": 0}, 1e-9),  # lifts off 4 % of the time
-    # Stops on the stroke limit 0.9·w/2 in its third reduction segment (a restart of each
-    # segment re-forms the momentum from the state: rounding only).
+    # Stops on the stroke limit 0.9·w/2 after about 0.6 s.
     ({"load": 0.0, "speed": 30.0, "road_class": 3, "seed": 1}, 1e-9),
 ], ids=["ok", "stroke-failure"])
 def test_reduction_equals_one_full_run(case, rtol):
-    """The segment-by-segment running sums equal the indicators of one simulate_shimmy run
-    over the whole horizon saved every millisecond (an independent reduction: the package's
-    indicator_values, peak_stroke and liftoff_fraction on the full time series)."""
+    """The summaries folded in inside the solver's loop equal the indicators of one
+    simulate_shimmy run over the whole horizon saved every millisecond (an independent path:
+    one memjax.simulate solve over diffrax, then the package's indicator_values, peak_stroke and
+    liftoff_fraction on the full time series)."""
     out = jax.device_get(SINGLE({k: np.asarray(v) for k, v in case.items()}))
     params = ShimmyParams(m_b=600.0 + 360.0 * case["load"], v=case["speed"],
                           stroke_limit=SWEEP_STROKE_LIMIT)
@@ -120,7 +119,7 @@ def test_reduction_equals_one_full_run(case, rtol):
     expected["liftoff_L"], expected["liftoff_R"] = map(
         float, liftoff_fraction(sol, params, road, window))
     for name, value in expected.items():
-        # A restart re-forms the momentum Π = M v + h from the state: rounding only.
+        # The same steps and save times, reduced in another order: rounding only.
         np.testing.assert_allclose(out[name], value, rtol=rtol, atol=0, err_msg=name)
     if case["road_class"] == 3:
         assert int(out["status"]) in STROKE_CODES and 0.5 < float(out["t_final"]) < 0.75
@@ -256,8 +255,8 @@ P0 = {"load": 0.5, "speed": 20.0, "road_class": 1, "seed": 0, "D": 0.05, "P_h": 
 
 
 def rms_body_acceleration(params, adjoint):
-    """RMS body acceleration over 0.5 s of class B road (two reduction segments)."""
-    return shimmy_member(params, adjoint, duration=0.5, segment=0.25)["BA"]
+    """RMS body acceleration over 0.5 s of class B road."""
+    return shimmy_member(params, adjoint, duration=0.5)["BA"]
 
 
 @pytest.fixture(scope="module")

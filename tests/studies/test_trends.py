@@ -7,7 +7,7 @@ they are named in the docstrings below so that the two lists stay together.
 
 Shared runs are computed once per module: the three pulse load cases (Table 4) and the random
 cases of Table 5 plus the half load of Fig 13, for :data:`SEEDS` road seeds. Random-road RMS
-errors scatter from road to road (10 s runs, NOTES.md §5), so the random claims are asserted on
+errors scatter from road to road (10 s runs, docs/paper.md §5), so the random claims are asserted on
 the median over the seeds, not on one road. Everything here is slow (about 1 min for the
 pulse runs, 2-3 min for the random ones on 2 CPU cores).
 """

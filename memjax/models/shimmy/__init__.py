@@ -4,9 +4,12 @@ would: on the public API of the engine and the elements only.
 Parameters (:class:`ShimmyParams`, Tables 1-3), tire (:class:`MagicFormula`, eqs 74-77), roads
 (:class:`PulseRoad`, eq 79; :func:`random_road`, eq 80), the model by both methods
 (:func:`integrated_system`, :func:`classical_system`, :func:`simulate_shimmy`), the evaluation
-indicators of Section 6.3 and the paper's Tables 4-5 (:data:`TABLE4`, :data:`TABLE5`).
+indicators of Section 6.3 and the paper's Tables 4-5 (:data:`TABLE4`, :data:`TABLE5`), the
+random-road runs reduced to them (:func:`shimmy_member`, :func:`shimmy_batch`) and the
+ride-comfort objective of a mem-inerter sizing (:func:`ride_objective`).
 """
 
+from ._design import ride_objective as ride_objective
 from ._indicators import INDICATORS as INDICATORS
 from ._indicators import compare as compare
 from ._indicators import indicator_signals as indicator_signals

@@ -1,32 +1,31 @@
 """The shimmy model as a sweep member: operating point in, Table 5 indicators out.
 
-:func:`shimmy_member` runs one random-road case of paper Section 6.3 (load, speed, road class,
-road realisation and, optionally, the mem-inerter geometry of Section 6.1) with the integrated
-method and returns the RMS indicators of Table 5, the peak mem-inerter stroke, the lift-off
-fractions and the run's status. It is a plain JAX function of a dict of scalars, so it serves
-:func:`memjax.studies.run_sweep` (vmapped over chunks of members),
-:func:`memjax.studies.value_and_gradient` (with its `adjoint` argument) and the objectives of
+:func:`shimmy_batch` runs a batch of random-road cases of paper Section 6.3 (load, speed, road
+class, road realisation and, optionally, the mem-inerter geometry of Section 6.1) with the
+integrated method, in lockstep (:func:`memjax.simulate_batch`), and returns the RMS indicators
+of Table 5, the peak mem-inerter stroke, the lift-off fractions and each run's status;
+:func:`shimmy_member` is the same for one case (a batch of one). Both are plain JAX functions
+of scalars, so they serve :func:`memjax.studies.run_sweep` (which takes
+``shimmy_member.batched``, i.e. :func:`shimmy_batch`, for its chunks),
+:func:`memjax.studies.value_and_gradient` and the objectives of
 :func:`memjax.studies.size_meminerter`.
 
-**Memory.** The run is reduced on the fly, segment by segment: the horizon is cut into equal
-segments (`segment`, default 1 s) and a ``jax.lax.scan`` integrates one segment at a time with
-:func:`memjax.simulate` from the final state of the previous one, saves that segment on the
-fine save grid (`save_dt`, default 1 ms, the grid that
-:func:`~memjax.models.shimmy.indicator_values` uses),
-and keeps only running sums: the sums of squares of the nine indicators, the largest stroke,
-the lift-off counts and the number of samples. What a member holds at once is one segment's
-saves, ``O(segment / save_dt)``, plus the road itself (four arrays of ``duration / road_dt``
-samples: 320 kB for 10 s at 1 ms), never a full-horizon solution; a sweep's memory is then
-``chunk_size × (segment saves + road)``, independent of the number of members. This keeps the
-RMS and peak values of the fine grid (a coarse save grid would change them: a 10 ms grid
-under-samples the ~10 Hz wheel-hop content of DTL and misses stroke peaks), and it needs
-nothing but the public ``simulate`` (``diffrax.SaveAt(fn=...)`` is not reachable through it).
+**Memory.** The run is reduced on the fly: the summaries (:class:`memjax.Mean` of the squared
+indicator signals and of the lift-off flags, :class:`memjax.Extrema` of the strokes) are
+folded in inside the solver's loop at every save time of the fine save grid (`save_dt`,
+default 1 ms, the grid that :func:`~memjax.models.shimmy.indicator_values` uses), so a run
+holds no time series: what a member needs is its state and the road itself (four arrays of
+``duration / road_dt`` samples: 320 kB for 10 s at 1 ms), never a full-horizon solution; a
+sweep's memory is then ``chunk_size × road``, independent of the number of members. The fine
+grid keeps the RMS and peak values of the paper's definitions (a coarse save grid would change
+them: a 10 ms grid under-samples the ~10 Hz wheel-hop content of DTL and misses stroke peaks).
+A reverse-mode derivative stores the state at every step start (``simulate_batch``'s
+``checkpoint``).
 
-A restart re-forms the momentum ``Π = M v + h`` of the momentum formulation from the state;
-that is the same ``Π`` up to rounding (about 1e-13 relative), and the steps of every segment lie
-on the same equal-step grid as a single run's, so the segmented run equals one
-:func:`~memjax.models.shimmy.simulate_shimmy` call over the whole horizon to rounding
-(``tests/studies/test_shimmy_sweep.py`` checks 1e-9 relative).
+The runs take the equal steps of :func:`~memjax.models.shimmy.simulate_shimmy` on a random
+road, so a member equals one ``simulate_shimmy`` call over the whole horizon reduced by
+:func:`~memjax.models.shimmy.indicator_values` to rounding (``tests/studies/test_shimmy_sweep.py``
+checks 1e-9 relative).
 """
 
 from __future__ import annotations
@@ -44,11 +43,10 @@ from ...engine import (
     AbstractReduction,
     Extrema,
     Mean,
-    simulate,
     simulate_batch,
     status_messages,
 )
-from ._indicators import INDICATORS, indicator_signals, time_series
+from ._indicators import INDICATORS, indicator_signals
 from ._model import ROAD_SUBSTEPS, STROKE_CONSTRAINTS, ZW1, ZW2, integrated_system, strokes
 from ._params import SPRUNG_MASS, ShimmyParams
 from ._road import random_road, road_class_gq
@@ -134,124 +132,6 @@ def _member_run(system, member, base, stroke_limit, duration, road_dt):
     return system.initial_state(x0, v0, aux0), (params, road)
 
 
-def shimmy_member(
-    member: Mapping,
-    adjoint: diffrax.AbstractAdjoint | None = None,
-    *,
-    duration: float | None = None,
-    segment: float = 1.0,
-    road_dt: float = 1e-3,
-    save_dt: float = 1e-3,
-    substeps: int = ROAD_SUBSTEPS,
-    base: ShimmyParams | None = None,
-    stroke_limit: float | None = None,
-) -> dict:
-    """One random-road run of the shimmy model (integrated method), reduced to scalars.
-
-    The road of eq 80 is built inside the function (:func:`~memjax.models.shimmy.random_road` from
-    ``jax.random.key(seed)``, with the member's speed and ``G_q``), so every parameter,
-    the seed included, may be a traced (vmapped) value. The run takes equal Tsit5 steps of
-    ``road_dt / substeps`` (as :func:`~memjax.models.shimmy.simulate_shimmy` does on a random road),
-    which also makes it differentiable with exact derivatives of the discrete solution. See the
-    module docstring for how it is reduced segment by segment (memory independent of the
-    horizon).
-
-    **Arguments:**
-
-    - `member`: ``{name: scalar}``, any of (missing ones take the defaults of `base`):
-      ``load`` (load fraction, ``m_b = 600 + 360·load`` kg: 0, 0.5, 1 for the no, half and
-      full load of Section 6.3) or ``m_b`` (sprung mass [kg]); ``speed`` [m/s];
-      ``road_class`` (ISO 8608 class: its letter ``"A"`` ... ``"H"`` or its index 0 = A,
-      1 = B, ...; default 1; in a sweep the index, which may be a float, ``G_q = 16e-6·4^k``;
-      see :func:`~memjax.models.shimmy.road_class_gq`) or ``gq`` (``G_q(n0)`` [m³]);
-      ``seed`` (integer; the same seed gives the same road; default 0); the mem-inerter
-      geometry ``D, d, r_h, P_h, w, rho`` (Table 1 by default).
-    - `adjoint`: diffrax adjoint for every :func:`memjax.simulate` call
-      (``diffrax.ForwardMode()`` for forward-mode derivatives; see
-      :func:`memjax.studies.value_and_gradient`).
-    - `duration`: simulated time [s] (default ``base.random_duration``, 10 s), a multiple of
-      `segment`.
-    - `segment`: length of one reduction segment [s], a multiple of `road_dt` and `save_dt`
-      (if longer than `duration`, one segment).
-    - `road_dt`: road grid spacing [s]; `save_dt`: sampling step of the indicators [s];
-      `substeps`: equal solver steps per road interval.
-    - `base`: :class:`~memjax.models.shimmy.ShimmyParams` for everything else (default
-      ``ShimmyParams(stroke_limit=SWEEP_STROKE_LIMIT)``).
-    - `stroke_limit`: the run stops when a mem-inerter stroke reaches ``stroke_limit · w/2``.
-      ``None`` (default) takes ``base.stroke_limit``, which is :data:`SWEEP_STROKE_LIMIT` = 0.9
-      for the default `base` (see below); a value given here replaces ``base.stroke_limit``.
-      1.0 runs to the end of the stroke.
-
-    **Returns:**
-
-    ``{name: scalar}``: the RMS of each of :data:`~memjax.models.shimmy.INDICATORS` (``BA`` [m/s²],
-    ``SWS_L``, ``SWS_R`` [m], ``DTL_L``, ``DTL_R`` [kN], ``theta1``, ``theta2``, ``theta3``
-    [rad], ``BRAA`` [rad/s²]; definitions in :func:`memjax.models.shimmy.time_series`, samples
-    ``0, save_dt, ..., duration``), ``peak_stroke`` (largest mem-inerter stroke of either side
-    [m]), ``liftoff_L``, ``liftoff_R`` (fraction of the samples with no tire load, ``F_zi ≤ 0``),
-    ``t_final`` (end of the run [s]) and ``status`` (0 ok; otherwise the first failure, e.g.
-    the stroke constraint ``x < w/2``; then only the samples of the run's valid window count,
-    those before the first one outside the model's domain).
-
-    **Near the stroke limit.** As ``x → w/2`` the inertance ``B(x) = (b0/2)(w − 2x)`` of the
-    mem-inerter in series with the damper c4 vanishes, and so does the time constant
-    ``B(x)/c4`` of its node: with the default equal steps of 0.5 ms it drops below the
-    explicit solver's stability limit at about ``B ≈ 0.03 B(0)``, ``x ≈ 0.485 w`` (Table 1
-    device). A run integrated there amplifies rounding errors, so that a batched and an
-    unbatched program no longer agree on it (docs/performance.md has the measurement). Hence
-    the default ``stroke_limit = 0.9``: such a run stops, with
-    the stroke status, where its integration is still resolved (``B ≥ 0.1 B(0)``, time constant
-    at least 3 times the step's stability limit), and every value of the sweep is reproducible.
-    """
-    system, base, duration = _setup(base, duration, substeps)
-    segment = min(float(segment), duration)
-    n_segments = _intervals("duration", duration, segment)
-    road_steps = _intervals("segment", segment, road_dt)
-    n_save = _intervals("segment", segment, save_dt)
-    state0, args = _member_run(system, member, base, stroke_limit, duration, road_dt)
-    params, road = args
-    offsets = save_dt * np.arange(n_save + 1)  # both ends of the segment
-    zero = jnp.zeros((), float)
-    sums0 = {"sq": jnp.zeros(len(INDICATORS)), "count": zero, "liftoff": jnp.zeros(2),
-             "peak": jnp.asarray(-jnp.inf)}
-
-    def body(carry, k):
-        state, status, t_final, sums = carry
-        t0 = k * segment
-        last = k == n_segments - 1
-        sol = simulate(system, state, args, t0=t0, t1=t0 + segment, ts=t0 + offsets,
-                       steps=road_steps * substeps, adjoint=adjoint)
-        # A segment's end sample is the next one's start: counted once, in the last segment.
-        # In a failed segment only its valid window counts (the samples before the first one
-        # outside the model's domain); after a failure nothing counts, and later segments
-        # restart from the last good state.
-        running = status == 0
-        ok = sol.status == 0
-        mask = sol.valid & running & ((jnp.arange(n_save + 1) < n_save) | last)
-        series = time_series(sol, params, road)
-        # where before squaring: no NaN (past a failure) reaches the backward pass
-        sq = jnp.stack([jnp.sum(jnp.where(mask, series[n], 0.0) ** 2) for n in INDICATORS])
-        x = jnp.where(mask[:, None], sol.state.x, state.x)  # no NaN into any arithmetic
-        fz = vertical_loads(params, x[:, jnp.array([ZW1, ZW2])],
-                            jax.vmap(road.profile)(sol.ts))
-        peak = jnp.max(jnp.where(mask[:, None], strokes(params, x), -jnp.inf))
-        sums = {"sq": sums["sq"] + sq, "count": sums["count"] + jnp.sum(mask),
-                "liftoff": sums["liftoff"] + jnp.sum(mask[:, None] & (fz <= 0.0), axis=0),
-                "peak": jnp.maximum(sums["peak"], peak)}
-        new_state = jax.tree.map(lambda a, b: jnp.where(running & ok, a, b), sol.final_state,
-                                 state)
-        t_final = jnp.where(running, sol.t_final, t_final)
-        status = jnp.where(running, sol.status, status)
-        return (new_state, status, t_final, sums), None
-
-    carry0 = (state0, jnp.zeros((), int), zero, sums0)
-    (_, status, t_final, sums), _ = jax.lax.scan(body, carry0, jnp.arange(n_segments))
-    out = {name: jnp.sqrt(sums["sq"][i] / sums["count"]) for i, name in enumerate(INDICATORS)}
-    out.update(peak_stroke=sums["peak"], liftoff_L=sums["liftoff"][0] / sums["count"],
-               liftoff_R=sums["liftoff"][1] / sums["count"], t_final=t_final, status=status)
-    return out
-
-
 class _SweepSums(AbstractReduction):
     """The running summaries of :func:`shimmy_batch`: the means of the squared indicator
     signals and of the lift-off flags, and the extremes of the strokes."""
@@ -283,7 +163,6 @@ def shimmy_batch(
     members: Mapping,
     *,
     duration: float | None = None,
-    segment: float = 1.0,
     road_dt: float = 1e-3,
     save_dt: float = 1e-3,
     substeps: int = ROAD_SUBSTEPS,
@@ -293,32 +172,36 @@ def shimmy_batch(
     """:func:`shimmy_member` for a whole batch of members at once, in lockstep: the fast path
     that :func:`memjax.studies.run_sweep` takes for ``shimmy_member`` (``shimmy_member.batched``).
 
-    The same runs and the same summaries as ``jax.vmap(shimmy_member)`` (equal to rounding;
-    ``tests/studies/test_shimmy_sweep.py``), computed by one :func:`memjax.simulate_batch` over the
-    whole horizon with the summaries folded in inside its loop (:class:`memjax.Mean` of the
-    squared signals and lift-off flags, :class:`memjax.Extrema` of the strokes), so that the
-    memory does not grow with the horizon either.
+    One :func:`memjax.simulate_batch` over the whole horizon with the summaries folded in
+    inside its loop (module docstring), so that the memory does not grow with the horizon.
+    The members never mix: each member's results are those of its own run.
 
     **Arguments:**
 
     - `members`: ``{name: (B,) array}``, the parameters of :func:`shimmy_member` with a leading
-      batch axis.
+      batch axis (a ``road_class`` letter, a string, applies to every member).
     - `duration`, `road_dt`, `save_dt`, `substeps`, `base`, `stroke_limit`: as for
-      :func:`shimmy_member`. `segment` is accepted for the same signature and not used (the
-      lockstep loop needs no segments).
+      :func:`shimmy_member`.
 
     **Returns:**
 
     The outputs of :func:`shimmy_member`, each with a leading batch axis.
     """
-    del segment
     system, base, duration = _setup(base, duration, substeps)
     road_steps = _intervals("duration", duration, road_dt)
     n_save = _intervals("duration", duration, save_dt)
-    size = int(np.shape(next(iter(members.values())))[0])
-    members = {name: jnp.broadcast_to(jnp.asarray(v), (size,)) for name, v in members.items()}
-    states, args = jax.vmap(lambda member: _member_run(system, member, base, stroke_limit,
-                                                       duration, road_dt))(members)
+    fixed = {name: v for name, v in members.items() if isinstance(v, str)}
+    batched = {name: v for name, v in members.items() if name not in fixed}
+    if not batched:
+        raise ValueError("members must give at least one parameter as a (B,) array (the "
+                         "batch); use shimmy_member for a single run")
+    shapes = {name: np.shape(v) for name, v in batched.items()}
+    if any(len(shape) != 1 for shape in shapes.values()) or len(set(shapes.values())) != 1:
+        raise ValueError(f"every member parameter must be a (B,) array of one length B (got "
+                         f"shapes {shapes})")
+    states, args = jax.vmap(lambda member: _member_run(
+        system, {**fixed, **member}, base, stroke_limit, duration, road_dt))(
+            {name: jnp.asarray(v) for name, v in batched.items()})
     ts = save_dt * np.arange(n_save + 1)
     sol = simulate_batch(system, states, args, t1=duration, ts=ts, steps=road_steps * substeps,
                          save_fn=_sweep_signals, reduction=_SweepSums())
@@ -327,6 +210,85 @@ def shimmy_batch(
     out.update(peak_stroke=jnp.max(high, axis=-1), liftoff_L=liftoff[:, 0],
                liftoff_R=liftoff[:, 1], t_final=sol.t_final, status=sol.status)
     return out
+
+
+def shimmy_member(
+    member: Mapping,
+    adjoint: diffrax.AbstractAdjoint | None = None,
+    *,
+    duration: float | None = None,
+    road_dt: float = 1e-3,
+    save_dt: float = 1e-3,
+    substeps: int = ROAD_SUBSTEPS,
+    base: ShimmyParams | None = None,
+    stroke_limit: float | None = None,
+) -> dict:
+    """One random-road run of the shimmy model (integrated method), reduced to scalars.
+
+    The road of eq 80 is built inside the function (:func:`~memjax.models.shimmy.random_road` from
+    ``jax.random.key(seed)``, with the member's speed and ``G_q``), so every parameter,
+    the seed included, may be a traced (vmapped) value. The run takes equal Tsit5 steps of
+    ``road_dt / substeps`` (as :func:`~memjax.models.shimmy.simulate_shimmy` does on a random road),
+    which also makes it differentiable with exact derivatives of the discrete solution, in
+    forward and reverse mode. It is :func:`shimmy_batch` on a batch of one: for many members,
+    call :func:`shimmy_batch` (or :func:`memjax.studies.run_sweep`, which does) rather than
+    ``jax.vmap`` of this function.
+
+    **Arguments:**
+
+    - `member`: ``{name: scalar}``, any of (missing ones take the defaults of `base`):
+      ``load`` (load fraction, ``m_b = 600 + 360·load`` kg: 0, 0.5, 1 for the no, half and
+      full load of Section 6.3) or ``m_b`` (sprung mass [kg]); ``speed`` [m/s];
+      ``road_class`` (ISO 8608 class: its letter ``"A"`` ... ``"H"`` or its index 0 = A,
+      1 = B, ...; default 1; in a sweep the index, which may be a float, ``G_q = 16e-6·4^k``;
+      see :func:`~memjax.models.shimmy.road_class_gq`) or ``gq`` (``G_q(n0)`` [m³]);
+      ``seed`` (integer; the same seed gives the same road; default 0); the mem-inerter
+      geometry ``D, d, r_h, P_h, w, rho`` (Table 1 by default).
+    - `adjoint`: accepted so that the function has the signature ``fn(params, adjoint)`` of
+      :func:`memjax.studies.value_and_gradient`; not needed (the lockstep run is
+      differentiable in both modes as it is), so it is not used.
+    - `duration`: simulated time [s] (default ``base.random_duration``, 10 s), a multiple of
+      `road_dt` and `save_dt`.
+    - `road_dt`: road grid spacing [s]; `save_dt`: sampling step of the indicators [s];
+      `substeps`: equal solver steps per road interval.
+    - `base`: :class:`~memjax.models.shimmy.ShimmyParams` for everything else (default
+      ``ShimmyParams(stroke_limit=SWEEP_STROKE_LIMIT)``).
+    - `stroke_limit`: the run stops when a mem-inerter stroke reaches ``stroke_limit · w/2``.
+      ``None`` (default) takes ``base.stroke_limit``, which is :data:`SWEEP_STROKE_LIMIT` = 0.9
+      for the default `base` (see below); a value given here replaces ``base.stroke_limit``.
+      1.0 runs to the end of the stroke.
+
+    **Returns:**
+
+    ``{name: scalar}``: the RMS of each of :data:`~memjax.models.shimmy.INDICATORS` (``BA`` [m/s²],
+    ``SWS_L``, ``SWS_R`` [m], ``DTL_L``, ``DTL_R`` [kN], ``theta1``, ``theta2``, ``theta3``
+    [rad], ``BRAA`` [rad/s²]; definitions in :func:`memjax.models.shimmy.time_series`, samples
+    ``0, save_dt, ..., duration``), ``peak_stroke`` (largest mem-inerter stroke of either side
+    [m]), ``liftoff_L``, ``liftoff_R`` (fraction of the samples with no tire load, ``F_zi ≤ 0``),
+    ``t_final`` (end of the run [s]) and ``status`` (0 ok; otherwise the first failure, e.g.
+    the stroke constraint ``x < w/2``; then only the samples of the run's valid window count,
+    those before the first one outside the model's domain).
+
+    **Near the stroke limit.** As ``x → w/2`` the inertance ``B(x) = (b0/2)(w − 2x)`` of the
+    mem-inerter in series with the damper c4 vanishes, and so does the time constant
+    ``B(x)/c4`` of its node: with the default equal steps of 0.5 ms it drops below the
+    explicit solver's stability limit at about ``B ≈ 0.03 B(0)``, ``x ≈ 0.485 w`` (Table 1
+    device). A run integrated there amplifies rounding errors, so that a batched and an
+    unbatched program no longer agree on it (docs/performance.md has the measurement). Hence
+    the default ``stroke_limit = 0.9``: such a run stops, with
+    the stroke status, where its integration is still resolved (``B ≥ 0.1 B(0)``, time constant
+    at least 3 times the step's stability limit), and every value of the sweep is reproducible.
+    """
+    del adjoint
+    one = {name: v if isinstance(v, str) else jnp.asarray(v)[None]
+           for name, v in member.items()}
+    if all(isinstance(v, str) for v in one.values()):
+        one["seed"] = jnp.zeros((1,), int)  # the default seed, as the batch axis
+    if any(jnp.ndim(v) != 1 for v in one.values() if not isinstance(v, str)):
+        raise ValueError("member values must be scalars (use shimmy_batch for (B,) arrays)")
+    out = shimmy_batch(one, duration=duration, road_dt=road_dt, save_dt=save_dt,
+                       substeps=substeps, base=base, stroke_limit=stroke_limit)
+    return {name: value[0] for name, value in out.items()}
 
 
 #: The batched form that :func:`memjax.studies.run_sweep` uses for this member function.
