@@ -4,6 +4,8 @@ shimmy model with fractional dampers c4, through the sweep machinery, α swept.
 References: the integer-order members (α = 1), direct member calls, central differences.
 """
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -35,14 +37,23 @@ DURATION = 0.5
 
 @pytest.mark.slow
 def test_shimmy_alpha_sweep_and_integer_limit():
-    # α swept through run_sweep; α = 1 equals the integer-order shimmy member on the same road
-    # and steps to 1e-9 relative (the two formulations, c4 in D̄ or in Q, differ
-    # by the Tsit5 truncation error only).
-    ds = studies.run_sweep(
-        lambda m: fractional.shimmy_fractional_member(m, duration=DURATION),
-        studies.Cases([{**MEMBER, "alpha": a} for a in (0.5, 1.0)]), chunk_size=2,
-        progress=False)
+    # α swept through run_sweep, which runs the member's batched form in lockstep
+    # (shimmy_fractional_batch): equal to the member's own single runs (memjax.simulate) to
+    # rounding, and α = 1 equals the integer-order shimmy member on the same road and steps to
+    # 1e-9 relative (the two formulations, c4 in D̄ or in Q, differ by the Tsit5 truncation
+    # error only).
+    member = functools.partial(fractional.shimmy_fractional_member, duration=DURATION)
+    assert fractional.shimmy_fractional_member.batched is fractional.shimmy_fractional_batch
+    alphas = (0.5, 1.0)
+    ds = studies.run_sweep(member, studies.Cases([{**MEMBER, "alpha": a} for a in alphas]),
+                           chunk_size=2, progress=False)
     assert not ds["failed"].values.any()
+    for i, alpha in enumerate(alphas):
+        single = fractional.shimmy_fractional_member({**MEMBER, "alpha": alpha},
+                                                     duration=DURATION)
+        for name in shimmy.INDICATORS:
+            np.testing.assert_allclose(ds[name].values[i], single[name], rtol=1e-12,
+                                       err_msg=f"alpha {alpha} {name}")
     integer = shimmy.shimmy_member(MEMBER, duration=DURATION)
     for name in shimmy.INDICATORS:
         np.testing.assert_allclose(ds[name].values[1], integer[name], rtol=1e-9)

@@ -116,6 +116,46 @@ def fractional_damper(alpha, c, *, max_rate: float, min_rate: float = 1e-3,
                                         max_rate=max_rate, spacing=spacing)
 
 
+def _grid(duration, road_dt, save_dt, substeps, min_rate, max_rate, spacing):
+    """``(system, ts, n_steps, max_rate)`` shared by every member: the system (its number of
+    kernel states follows from the rate grid, not from α), the save times, the number of
+    equal steps and the dampers' largest rate."""
+    n_steps = int(round(duration / road_dt)) * int(substeps)
+    max_rate = 2.0 * n_steps / duration if max_rate is None else max_rate
+    n_states = fractional_damper(0.5, 1.0, max_rate=max_rate, min_rate=min_rate,
+                                 spacing=spacing).n_states
+    ts = save_dt * np.arange(int(round(duration / save_dt)) + 1)
+    return shimmy_fractional_system(n_states), ts, n_steps, max_rate
+
+
+def _run(member, base, duration, road_dt, stroke_limit, min_rate, max_rate, spacing):
+    """``(state0, args)`` of one member of :func:`shimmy_fractional_member`: its parameters
+    over `base`, its road (eq 80) from ``jax.random.key(seed)`` and its dampers."""
+    unknown = sorted(set(member) - set(PARAMETERS))
+    if unknown:
+        raise ValueError(f"unknown member parameters {unknown}; shimmy_fractional_member "
+                         f"understands {list(PARAMETERS)}")
+    load = jnp.asarray(member.get("load", 0.5), float)
+    m_b = shimmy.SPRUNG_MASS["none"] + (shimmy.SPRUNG_MASS["full"]
+                                        - shimmy.SPRUNG_MASS["none"]) * load
+    speed = jnp.asarray(member.get("speed", base.v), float)
+    params = eqx.tree_at(lambda p: (p.m_b, p.v, p.stroke_limit), base,
+                         (m_b, speed, jnp.asarray(stroke_limit, float)))
+    gq = shimmy.road_class_gq(member.get("road_class", 1.0))
+    seed = jnp.asarray(member.get("seed", 0))
+    seed = seed if jnp.issubdtype(seed.dtype, jnp.integer) else seed.astype(int)
+    road = shimmy.random_road(jax.random.key(seed), params=params, speed=speed, gq=gq,
+                              duration=duration, dt=road_dt)
+    damper = fractional_damper(member.get("alpha", 0.5), member.get("c", base.c4),
+                               max_rate=max_rate, min_rate=min_rate, spacing=spacing)
+    return shimmy_fractional_initial_state(params, damper), (params, road, damper)
+
+
+def _base(base):
+    with jax.ensure_compile_time_eval():  # concrete defaults also when called under jax.jit
+        return shimmy.ShimmyParams() if base is None else base
+
+
 def shimmy_fractional_member(
     member: Mapping,
     adjoint: diffrax.AbstractAdjoint | None = None,
@@ -132,18 +172,20 @@ def shimmy_fractional_member(
 ) -> dict:
     """One random-road run (eq 80) of the shimmy model with fractional dampers c4, reduced to the
     RMS of the Table 5 indicators: a sweep member for :func:`memjax.studies.run_sweep` with α as
-    a swept parameter, and (with `adjoint`) a function for :func:`memjax.studies.gradient`.
+    a swept parameter (which runs its chunks through :func:`shimmy_fractional_batch`,
+    ``shimmy_fractional_member.batched``), and (with `adjoint`) a function for
+    :func:`memjax.studies.gradient`.
 
     One :func:`memjax.simulate` call over the whole `duration` with equal Tsit5 steps of
-    ``road_dt/substeps`` (memory O(duration/save_dt); keep `duration` short or use few members
-    per chunk).
+    ``road_dt/substeps`` (memory O(duration/save_dt); the batched form folds the indicators
+    in inside its loop instead).
 
     **Arguments:**
 
     - `member`: ``{name: scalar}``, any of ``alpha`` (order, default 0.5), ``c`` (c_α
       [N·s^α/m], default ``base.c4``), ``load`` (0 no, 1 full load; default 0.5), ``speed``
-      [m/s] (default ``base.v``), ``road_class`` (ISO 8608 index, 1 = B, default 1),
-      ``seed`` (default 0).
+      [m/s] (default ``base.v``), ``road_class`` (ISO 8608 index, 1 = B, default 1, or its
+      letter; :func:`memjax.models.shimmy.road_class_gq`), ``seed`` (default 0).
     - `adjoint`: diffrax adjoint for :func:`memjax.simulate`.
     - `duration`, `road_dt`, `save_dt`, `substeps`: horizon, road grid, indicator sampling [s],
       equal solver steps per road interval.
@@ -157,34 +199,61 @@ def shimmy_fractional_member(
     ``{name: RMS}`` for each of :data:`memjax.models.shimmy.INDICATORS`, plus ``t_final`` and
     ``status`` (0 ok).
     """
-    unknown = sorted(set(member) - set(PARAMETERS))
-    if unknown:
-        raise ValueError(f"unknown member parameters {unknown}; shimmy_fractional_member "
-                         f"understands {list(PARAMETERS)}")
-    base = shimmy.ShimmyParams() if base is None else base
-    n_steps = int(round(duration / road_dt)) * int(substeps)
-    step = duration / n_steps
-    max_rate = 2.0 / step if max_rate is None else max_rate
-    load = jnp.asarray(member.get("load", 0.5), float)
-    m_b = shimmy.SPRUNG_MASS["none"] + (shimmy.SPRUNG_MASS["full"]
-                                        - shimmy.SPRUNG_MASS["none"]) * load
-    speed = jnp.asarray(member.get("speed", base.v), float)
-    params = eqx.tree_at(lambda p: (p.m_b, p.v, p.stroke_limit), base,
-                         (m_b, speed, jnp.asarray(stroke_limit, float)))
-    gq = shimmy.ISO8608_GQ["A"] * 4.0 ** jnp.asarray(member.get("road_class", 1.0), float)
-    seed = jnp.asarray(member.get("seed", 0))
-    seed = seed if jnp.issubdtype(seed.dtype, jnp.integer) else seed.astype(int)
-    road = shimmy.random_road(jax.random.key(seed), params=params, speed=speed, gq=gq,
-                              duration=duration, dt=road_dt)
-    damper = fractional_damper(member.get("alpha", 0.5), member.get("c", base.c4),
-                               max_rate=max_rate, min_rate=min_rate, spacing=spacing)
-    system = shimmy_fractional_system(damper.n_states)
-    state0 = shimmy_fractional_initial_state(params, damper)
-    ts = jnp.asarray(save_dt * np.arange(int(round(duration / save_dt)) + 1))
-    sol = memjax.simulate(system, state0, (params, road, damper), t1=duration, ts=ts,
+    system, ts, n_steps, max_rate = _grid(duration, road_dt, save_dt, substeps, min_rate,
+                                          max_rate, spacing)
+    state0, args = _run(member, _base(base), duration, road_dt, stroke_limit, min_rate,
+                        max_rate, spacing)
+    params, road, _ = args
+    sol = memjax.simulate(system, state0, args, t1=duration, ts=jnp.asarray(ts),
                           steps=n_steps, adjoint=adjoint)
     series = shimmy.time_series(sol, params, road)
     out = {name: memjax.masked_rms(series[name], sol.valid) for name in shimmy.INDICATORS}
+    out.update(t_final=sol.t_final, status=sol.status)
+    return out
+
+
+def shimmy_fractional_batch(
+    members: Mapping,
+    *,
+    duration: float = 1.0,
+    road_dt: float = 1e-3,
+    save_dt: float = 1e-3,
+    substeps: int = 2,
+    base: shimmy.ShimmyParams | None = None,
+    stroke_limit: float = shimmy.SWEEP_STROKE_LIMIT,
+    min_rate: float = 1e-3,
+    max_rate: float | None = None,
+    spacing: float = 0.5,
+) -> dict:
+    """:func:`shimmy_fractional_member` for a batch of members at once, in lockstep
+    (:func:`memjax.simulate_batch`), with the mean squares of the indicator signals folded in
+    inside the loop (:class:`memjax.Mean`): the fast path of
+    :func:`memjax.studies.run_sweep`. The same runs and values as ``jax.vmap`` of the member
+    to rounding.
+
+    **Arguments:**
+
+    - `members`: ``{name: (B,) array}``, the parameters of :func:`shimmy_fractional_member`
+      with a leading batch axis.
+    - the others: as for :func:`shimmy_fractional_member`.
+
+    **Returns:**
+
+    The outputs of :func:`shimmy_fractional_member`, each with a leading batch axis.
+    """
+    system, ts, n_steps, max_rate = _grid(duration, road_dt, save_dt, substeps, min_rate,
+                                          max_rate, spacing)
+    base = _base(base)
+    state0, args = jax.vmap(lambda m: _run(m, base, duration, road_dt, stroke_limit, min_rate,
+                                           max_rate, spacing))(
+        {name: jnp.asarray(v) for name, v in members.items()})
+
+    def squares(t, state, args):
+        return shimmy.indicator_signals(t, state, args, system) ** 2
+
+    sol = memjax.simulate_batch(system, state0, args, t1=duration, ts=ts, steps=n_steps,
+                                save_fn=squares, reduction=memjax.Mean())
+    out = {name: jnp.sqrt(sol.saved[:, i]) for i, name in enumerate(shimmy.INDICATORS)}
     out.update(t_final=sol.t_final, status=sol.status)
     return out
 
@@ -212,3 +281,7 @@ def shimmy_alpha_sensitivity(member: Mapping, **kwargs) -> dict:
 
     values, tangents = jax.jvp(indicators, (alpha,), (jnp.ones_like(alpha),))
     return {name: (values[name], tangents[name]) for name in values}
+
+
+#: The batched form that :func:`memjax.studies.run_sweep` uses for this member function.
+shimmy_fractional_member.batched = shimmy_fractional_batch

@@ -59,11 +59,13 @@ def indicator_signals(t, state, args, system=None):
 
     **Arguments:**
 
-    - `t`, `state`, `args`: as a `save_fn` receives them (``args = (params, road)``).
+    - `t`, `state`, `args`: as a `save_fn` receives them: ``args = (params, road)``, or a
+      longer tuple that starts with them (a variant of the model with arguments of its own,
+      e.g. :mod:`memjax.models.fractional`).
     - `system`: the system whose accelerations give BA and BRAA (default: the integrated
-      method's, :func:`~memjax.models.shimmy.integrated_system`).
+      method's, :func:`~memjax.models.shimmy.integrated_system`); it receives all of `args`.
     """
-    params, road = args
+    params, road = args[0], args[1]
     system = integrated_system() if system is None else system
     acc = system.accelerations(t, state, args)
     return _signals(params, state.x, acc, road.profile(t))
