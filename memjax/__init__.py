@@ -41,6 +41,7 @@ from . import elements as elements  # noqa: E402
 from .engine import AbstractLagrangianSystem as AbstractLagrangianSystem  # noqa: E402
 from .engine import AbstractReduction as AbstractReduction  # noqa: E402
 from .engine import ClassicalLagrangian as ClassicalLagrangian  # noqa: E402
+from .engine import Each as Each  # noqa: E402
 from .engine import Extrema as Extrema  # noqa: E402
 from .engine import IntegratedLagrangian as IntegratedLagrangian  # noqa: E402
 from .engine import Mean as Mean  # noqa: E402

@@ -8,6 +8,7 @@ models, studies, the command line) use only these names.
 from ._batch import simulate_batch as simulate_batch
 from ._elementwise import elementwise_batch as elementwise_batch
 from ._reduction import AbstractReduction as AbstractReduction
+from ._reduction import Each as Each
 from ._reduction import Extrema as Extrema
 from ._reduction import Mean as Mean
 from ._reduction import masked_ptp as masked_ptp

@@ -81,6 +81,44 @@ class Mean(AbstractReduction):
         return jax.tree_util.tree_map(lambda s: s / count, total)
 
 
+class Each(AbstractReduction):
+    """Several reductions side by side: the `i`-th reduction of `reductions` folds the `i`-th
+    element of a saved value that is a tuple of the same length, e.g.
+    ``Each((Extrema(), Mean()))`` for a `save_fn` returning ``(x, a**2)`` gives
+    ``((max x, min x), mean a²)``: the peak-to-peak of one signal and the RMS of another from
+    one run.
+
+    **Fields:**
+
+    - `reductions`: a tuple of :class:`AbstractReduction`.
+    """
+
+    reductions: tuple[AbstractReduction, ...]
+
+    def __check_init__(self):
+        if not (isinstance(self.reductions, tuple) and self.reductions
+                and all(isinstance(r, AbstractReduction) for r in self.reductions)):
+            raise ValueError("Each needs a non-empty tuple of memjax.AbstractReduction "
+                             f"(got {self.reductions!r})")
+
+    def _parts(self, value):
+        n = len(self.reductions)
+        if not (isinstance(value, tuple) and len(value) == n):
+            got = f"a tuple of {len(value)}" if isinstance(value, tuple) else type(value).__name__
+            raise ValueError(f"Each of {n} reductions needs a saved value that is a tuple of {n} "
+                             f"(got {got})")
+        return value
+
+    def init(self, value):
+        return tuple(r.init(v) for r, v in zip(self.reductions, self._parts(value)))
+
+    def update(self, acc, value):
+        return tuple(r.update(a, v) for r, a, v in zip(self.reductions, acc, self._parts(value)))
+
+    def finish(self, acc):
+        return tuple(r.finish(a) for r, a in zip(self.reductions, acc))
+
+
 def masked_ptp(x, valid, axis=-1):
     """Peak-to-peak ``max − min`` of `x` over the entries where `valid` holds (the save times
     in a run's valid window, ``Solution.valid``), along `axis`."""

@@ -323,6 +323,41 @@ def test_reductions_equal_the_reduced_history(ts):
         np.testing.assert_allclose(mean.saved[name], np.nanmean(history, axis=1), rtol=1e-11)
 
 
+def test_each_applies_each_reduction_to_its_part():
+    """Each((Extrema(), Mean())) on a save value (x, v²) equals the extremes of x and the mean
+    of v² over the history that jax.vmap(simulate) saves (member 1 fails: its window only)."""
+    devices = _devices(jnp.array([1.0, 1.0, 1.1, 0.9]))
+    states = _states(V0)
+    sol = simulate_batch(SYSTEM, states, devices, t1=1.0, ts=TS_REDUCE, steps=STEPS,
+                         save_fn=lambda t, s, d: (s.x[0], s.v[0] ** 2),
+                         reduction=memjax.Each((memjax.Extrema(), memjax.Mean())))
+    single = jax.jit(jax.vmap(lambda s, d: simulate(SYSTEM, s, d, t1=1.0, ts=TS_REDUCE,
+                                                    steps=STEPS, save_fn=_saved_signals)))(
+        states, devices)
+    assert sol.status.tolist() == [0, memjax.Status.FIRST_CONSTRAINT, 0, 0]
+    valid = np.asarray(single.valid)
+    x = np.where(valid, np.asarray(single.saved["x"]), np.nan)
+    v2 = np.where(valid, np.asarray(single.saved["v2"]), np.nan)
+    (high, low), mean = sol.saved
+    np.testing.assert_allclose(high, np.nanmax(x, axis=1), rtol=1e-11, atol=1e-14)
+    np.testing.assert_allclose(low, np.nanmin(x, axis=1), rtol=1e-11, atol=1e-14)
+    np.testing.assert_allclose(mean, np.nanmean(v2, axis=1), rtol=1e-11)
+
+
+@pytest.mark.parametrize("bad, message", [
+    (lambda: memjax.Each(()), "non-empty tuple"),
+    (lambda: memjax.Each([memjax.Mean()]), "non-empty tuple"),
+    (lambda: memjax.Each((memjax.Mean(), jnp.max)), "non-empty tuple"),
+    (lambda: simulate_batch(SYSTEM, _states(V0), _devices(jnp.ones(4)), t1=1.0, steps=10,
+                            save_fn=lambda t, s, d: s.x[0],
+                            reduction=memjax.Each((memjax.Mean(), memjax.Extrema()))),
+     "needs a saved value that is a tuple of 2"),
+])
+def test_each_rejects_bad_input(bad, message):
+    with pytest.raises(ValueError, match=message):
+        bad()
+
+
 def test_reduction_gradient_equals_history_gradient():
     """Reverse mode through a reduction (the RMS of the acceleration as the Mean of its
     square) against reverse mode through the saved history, reduced afterwards."""

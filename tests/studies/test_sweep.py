@@ -6,6 +6,7 @@ horizon with fixed steps: cheap, and every parameter of it (mem-inerter geometry
 initial velocity) is swept.
 """
 
+import functools
 import os
 import signal
 import subprocess
@@ -18,7 +19,7 @@ import pytest
 import xarray as xr
 
 import memjax
-from memjax.models.examples import figure4_member
+from memjax.models.examples import figure4_batch, figure4_member
 from memjax.studies import Cases, Grid, run_sweep
 
 # One module-level function object: run_sweep hashes fn by identity, so every sweep below with
@@ -47,6 +48,19 @@ def _member(ds, **sel):
     return {name: ds[name].sel(sel).item() for name in OUTPUTS}
 
 
+def _compare_with_single_runs(ds, single):
+    members = GRID.members()
+    for i in range(GRID.size):
+        member = {name: values[i] for name, values in members.items()}
+        ref = jax.device_get(single({k: np.float64(v) for k, v in member.items()}))
+        got = _member(ds, **member)
+        for name in OUTPUTS:
+            # 1e-9: the batched and the unbatched program may fuse and order float operations
+            # differently; the solver's fixed steps leave no adaptive amplification of rounding.
+            np.testing.assert_allclose(got[name], ref[name], rtol=1e-9, atol=0,
+                                       err_msg=f"member {member}, output {name}")
+
+
 @pytest.fixture(scope="module")
 def grid_result():
     before = TRACES["fig4"]
@@ -64,16 +78,19 @@ def test_sweep_equals_loop_of_single_runs(grid_result, single):
     ds = grid_result
     assert ds.sizes == dict(zip(GRID.dims, GRID.shape))
     assert ds.attrs["n_chunks"] == 6 and ds.attrs["chunks_computed"] == 6  # 16 = 5·3 + 1
-    members = GRID.members()
-    for i in range(GRID.size):
-        member = {name: values[i] for name, values in members.items()}
-        ref = jax.device_get(single({k: np.float64(v) for k, v in member.items()}))
-        got = _member(ds, **member)
-        for name in OUTPUTS:
-            # 1e-9: the batched and the unbatched program may fuse and order float operations
-            # differently; the solver's fixed steps leave no adaptive amplification of rounding.
-            np.testing.assert_allclose(got[name], ref[name], rtol=1e-9, atol=0,
-                                       err_msg=f"member {member}, output {name}")
+    _compare_with_single_runs(ds, single)
+
+
+def test_lockstep_sweep_equals_loop_of_single_runs(grid_result, single):
+    """figure4_member has a batched form (figure4_batch: memjax.simulate_batch with the
+    summaries folded in inside the loop), which run_sweep takes, also through
+    functools.partial: the same values as the single runs (memjax.simulate) and as the vmapped
+    sweep of the wrapper without it, failures included."""
+    fn = functools.partial(figure4_member, **FIG4_KWARGS)
+    assert figure4_member.batched is figure4_batch
+    ds = run_sweep(fn, GRID, chunk_size=CHUNK, progress=False)
+    assert int(ds["failed"].sum()) == int(grid_result["failed"].sum()) == 4
+    _compare_with_single_runs(ds, single)
 
 
 def test_failing_member_is_flagged_and_others_kept(grid_result):

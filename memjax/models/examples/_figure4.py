@@ -11,10 +11,22 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ...elements import FluidMemInerter
-from ...engine import ClassicalLagrangian, IntegratedLagrangian, masked_ptp, masked_rms, simulate
+from ...engine import (
+    ClassicalLagrangian,
+    Each,
+    Extrema,
+    IntegratedLagrangian,
+    Mean,
+    masked_ptp,
+    masked_rms,
+    simulate,
+    simulate_batch,
+)
 
 #: Default member parameters: the Table 1 device, and a mass, spring, damper and initial
 #: velocity for which the free response stays inside the usable stroke (the paper gives
@@ -104,6 +116,54 @@ def figure4_member(params: Mapping, adjoint=None, **kwargs) -> dict:
     return figure4_response(device, p["mass"], p["k"], p["c"], p["v0"], adjoint, **kwargs)
 
 
+
+def _member_run(params: Mapping):
+    """``(state0, args)`` of one parameter dict of :func:`figure4_member`."""
+    p = {**FIGURE4_DEFAULTS, **params}
+    device = FluidMemInerter(**{name: p[name] for name in FluidMemInerter.GEOMETRY})
+    v0 = jnp.asarray(p["v0"], float)
+    return (FIGURE4.initial_state(jnp.zeros(1), v0[None]),
+            figure4_args(device, p["mass"], p["k"], p["c"]))
+
+
+def _signals(t, state, args):
+    """The stroke (its extremes) and the squared mass acceleration (its mean) at a save time."""
+    return state.x[0], FIGURE4.accelerations(t, state, args)[0] ** 2
+
+
+def figure4_batch(params: Mapping, *, t1: float = 2.0, steps: int = 400,
+                  n_save: int = 101) -> dict:
+    """:func:`figure4_member` for a batch of parameter dicts at once, in lockstep
+    (:func:`memjax.simulate_batch`, the peak-to-peak, RMS and peak folded in inside its loop
+    with ``Each((Extrema(), Mean()))``): the fast path that :func:`memjax.studies.run_sweep`
+    takes for ``figure4_member`` (``figure4_member.batched``). The same values as
+    ``jax.vmap(figure4_member)`` to rounding.
+
+    **Arguments:**
+
+    - `params`: ``{name: (B,) array}``, any of :data:`FIGURE4_DEFAULTS` with a leading batch
+      axis (missing ones take the default).
+    - `t1`, `steps`, `n_save`: as for :func:`figure4_response`.
+
+    **Returns:**
+
+    The outputs of :func:`figure4_member`, each with a leading batch axis.
+    """
+    shapes = {name: np.shape(v) for name, v in params.items()}
+    if not shapes or any(len(s) != 1 for s in shapes.values()) or len(set(shapes.values())) != 1:
+        raise ValueError(f"params must be (B,) arrays of one length B (got shapes {shapes})")
+    states, args = jax.vmap(_member_run)({name: jnp.asarray(v, float)
+                                          for name, v in params.items()})
+    sol = simulate_batch(FIGURE4, states, args, t1=t1, ts=np.linspace(0.0, t1, n_save),
+                         steps=steps, save_fn=_signals,
+                         reduction=Each((Extrema(), Mean())))
+    (high, low), mean_square = sol.saved
+    return {"ptp_x": high - low, "rms_acc": jnp.sqrt(mean_square), "peak_stroke": high,
+            "t_final": sol.t_final, "status": sol.status}
+
+
+#: The batched form that :func:`memjax.studies.run_sweep` uses for :func:`figure4_member`.
+figure4_member.batched = figure4_batch
 #: Units of the outputs of :func:`figure4_member` (for sweep results).
 figure4_member.units = {"ptp_x": "m", "rms_acc": "m/s^2", "peak_stroke": "m", "t_final": "s"}
 #: The message of each status code of a run.

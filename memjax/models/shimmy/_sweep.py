@@ -40,7 +40,7 @@ import numpy as np
 
 from ...elements import FluidMemInerter
 from ...engine import (
-    AbstractReduction,
+    Each,
     Extrema,
     Mean,
     simulate_batch,
@@ -132,30 +132,17 @@ def _member_run(system, member, base, stroke_limit, duration, road_dt):
     return system.initial_state(x0, v0, aux0), (params, road)
 
 
-class _SweepSums(AbstractReduction):
-    """The running summaries of :func:`shimmy_batch`: the means of the squared indicator
-    signals and of the lift-off flags, and the extremes of the strokes."""
-
-    def init(self, value):
-        squares, liftoff, stroke = value
-        return Mean().init((squares, liftoff)), Extrema().init(stroke)
-
-    def update(self, acc, value):
-        squares, liftoff, stroke = value
-        means, extremes = acc
-        return Mean().update(means, (squares, liftoff)), Extrema().update(extremes, stroke)
-
-    def finish(self, acc):
-        means, extremes = acc
-        return Mean().finish(means), Extrema().finish(extremes)
+#: The summaries of :func:`shimmy_batch`: the means of the squared indicator signals and of
+#: the lift-off flags, and the extremes of the strokes.
+_SUMMARIES = Each((Mean(), Extrema()))
 
 
 def _sweep_signals(t, state, args):
-    """What :func:`shimmy_batch` folds in at each save time: the squared indicator signals,
-    the lift-off flags ``F_zi ≤ 0`` and the strokes."""
+    """What :func:`shimmy_batch` folds in at each save time: the squared indicator signals and
+    the lift-off flags ``F_zi ≤ 0`` (their means), and the strokes (their extremes)."""
     params, road = args
     fz = vertical_loads(params, state.x[jnp.array([ZW1, ZW2])], road.profile(t))
-    return (indicator_signals(t, state, args) ** 2, (fz <= 0.0).astype(state.x.dtype),
+    return ((indicator_signals(t, state, args) ** 2, (fz <= 0.0).astype(state.x.dtype)),
             strokes(params, state.x))
 
 
@@ -204,7 +191,7 @@ def shimmy_batch(
             {name: jnp.asarray(v) for name, v in batched.items()})
     ts = save_dt * np.arange(n_save + 1)
     sol = simulate_batch(system, states, args, t1=duration, ts=ts, steps=road_steps * substeps,
-                         save_fn=_sweep_signals, reduction=_SweepSums())
+                         save_fn=_sweep_signals, reduction=_SUMMARIES)
     (mean_squares, liftoff), (high, _) = sol.saved
     out = {name: jnp.sqrt(mean_squares[:, i]) for i, name in enumerate(INDICATORS)}
     out.update(peak_stroke=jnp.max(high, axis=-1), liftoff_L=liftoff[:, 0],
