@@ -2,7 +2,8 @@
 
 The simulations themselves are checked in test_shimmy.py and test_trends.py; here: atomic
 writes, the tables beside the paper's values, a failed run reported (not raised), the bounds of
-the calibration variables, and (slow) the quick reproduction end to end.
+the calibration variables, and (slow) the quick reproduction end to end and the PTP values of
+the calibration loss against diffrax.
 """
 
 import csv
@@ -136,3 +137,49 @@ def test_calibration_gradient_matches_finite_difference():
         (down, _), _ = value_and_grad(u - e)
         fd = (float(up) - float(down)) / (2 * h)
         assert abs(float(grad[i]) - fd) <= 1e-5 * max(abs(fd), 1e-3), (i, float(grad[i]), fd)
+
+
+@pytest.mark.slow
+def test_calibration_ptp_lockstep_matches_vmap_of_simulate():
+    """The PTP values inside the calibration loss (one ``memjax.simulate_batch`` over the loads,
+    the extremes folded in at the save times) against an independent route: ``jax.vmap`` of
+    ``simulate_shimmy`` through diffrax with ``diffrax.StepTo`` on the same grid, the whole
+    history saved, and ``indicator_values(..., "ptp")`` of it. The same discrete solution, so
+    equal to rounding (measured ~1e-12 relative over the 5 s window of the fit); 1e-9 asserted.
+    A 1 s window with 500 steps at a point away from the defaults, three loads."""
+    import diffrax
+    import equinox as eqx
+    import jax
+
+    from memjax.models.shimmy import (
+        ShimmyParams,
+        indicator_values,
+        pulse_road,
+        simulate_shimmy,
+    )
+    from memjax.studies.reproduction._calibrate import _ptp_batch, with_fitted
+
+    duration, steps = 1.0, 500
+    base = jax.tree.map(lambda *a: jnp.stack(a),
+                        *[ShimmyParams.for_load(load) for load in ("none", "half", "full")])
+    params = with_fitted(base, to_physical(to_unconstrained(3.0, 300.0, 0.03, -0.01)))
+    ptp, status = _ptp_batch(params, duration, steps)
+    ts = jnp.linspace(0.0, duration, 501)
+
+    @eqx.filter_jit
+    def reference(params):
+        def one(p):
+            road = pulse_road(p)
+            sol = simulate_shimmy(
+                p, road, t1=duration, ts=ts, max_steps=steps + 1,
+                stepsize_controller=diffrax.StepTo(ts=jnp.linspace(0.0, duration, steps + 1)))
+            v = indicator_values(sol, p, road, "ptp")
+            return jnp.stack([v[k] for k in INDICATORS]), sol.status
+
+        return jax.vmap(one)(params)
+
+    ref_ptp, ref_status = reference(params)
+    np.testing.assert_array_equal(np.asarray(status), 0)
+    np.testing.assert_array_equal(np.asarray(ref_status), 0)
+    np.testing.assert_allclose(np.asarray(ptp), np.asarray(ref_ptp), rtol=1e-9, atol=0)
+

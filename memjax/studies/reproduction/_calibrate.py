@@ -18,8 +18,17 @@ three load cases at once:
   started from the best point of a forward scan over l (the PTP values oscillate with l, so a
   gradient method alone would stop in the nearest local minimum);
 - simulation inside the loss: Tsit5 with :data:`FIT_STEPS` equal steps over the 5 s PTP window
-  (``diffrax.StepTo``, exact discrete gradients; the brief of ``memjax.simulate`` explains why
-  not ``ConstantStepSize``), saved every 2 ms, one ``jax.vmap`` over the three loads.
+  (the grid of ``diffrax.StepTo``; exact discrete gradients, the brief of ``memjax.simulate``
+  explains why not ``ConstantStepSize``), the three loads in lockstep in one
+  ``memjax.simulate_batch``. The PTP of each indicator of Table 4 (definitions in
+  :func:`memjax.models.shimmy.time_series`) is ``max − min`` over the save times every 2 ms,
+  folded in inside the loop (``memjax.Extrema`` of
+  :func:`memjax.models.shimmy.indicator_signals`), so no history is stored and the gradient
+  flows through the extremes only. This is the same discrete solution, and the same PTP, as
+  ``jax.vmap`` of ``memjax.simulate`` on that grid (to rounding). The Runge-Kutta stages are
+  unrolled also in reverse mode (``unroll=True``): the fit evaluates the gradient some seventy
+  times, and the unrolled adjoint runs faster than the rolled one, whose only gain is a
+  shorter compilation (docs/performance.md).
 
 The result is a fit, never a reproduction: the fitted values are those that make this model's
 integrated-method PTP values closest to the printed ones; the residual of every indicator is
@@ -32,19 +41,20 @@ import math
 import time
 from pathlib import Path
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
 
+from ...engine import Extrema, simulate_batch
 from ...models.shimmy import (
     INDICATORS,
     TABLE4,
     ShimmyParams,
-    indicator_values,
-    simulate_shimmy,
+    indicator_signals,
+    initial_state,
+    pulse_road,
     system_for,
 )
 from .. import write_json, write_text
@@ -101,19 +111,18 @@ def _targets(loads):
 
 
 def _ptp_batch(params, duration, steps):
-    ts = jnp.linspace(0.0, duration, int(round(duration / FIT_SAVE_DT)) + 1)
-    controller = diffrax.StepTo(ts=jnp.linspace(0.0, duration, steps + 1))
-
-    def one(p):
-        from ...models.shimmy import pulse_road
-
-        road = pulse_road(p)
-        sol = simulate_shimmy(p, road, t1=duration, ts=ts, stepsize_controller=controller,
-                              max_steps=steps + 1)
-        v = indicator_values(sol, p, road, "ptp")
-        return jnp.stack([v[k] for k in INDICATORS]), sol.status
-
-    return jax.vmap(one)(params)
+    """The PTP of every indicator (``(B, 9)``, in the order of ``INDICATORS``) and the status
+    (``(B,)``) of a batch of pulse runs (eq 79) of the integrated method: one
+    ``memjax.simulate_batch`` of `steps` equal Tsit5 steps, the extremes of the indicator
+    signals folded in at the save times (module docstring)."""
+    system = system_for("integrated")
+    ts = np.linspace(0.0, duration, int(round(duration / FIT_SAVE_DT)) + 1)
+    roads = jax.vmap(pulse_road)(params)
+    states = jax.vmap(lambda p: initial_state(p, "integrated"))(params)
+    sol = simulate_batch(system, states, (params, roads), t1=duration, ts=ts, steps=steps,
+                         save_fn=indicator_signals, reduction=Extrema(), unroll=True)
+    high, low = sol.saved
+    return high - low, sol.status
 
 
 def make_loss(loads=LOADS, *, duration: float = 5.0, steps: int = FIT_STEPS):
@@ -189,7 +198,8 @@ def calibrate(out="reproduce_out", steps: int = 60, progress: bool = True, *,
                    "theta0": [0.0, _TH_HI], "theta3_0": [-_TH3_HI, _TH3_HI]},
         "optimiser": "custom" if optimiser is not None else
         f"optax.adam(learning_rate={learning_rate})",
-        "simulation": f"Tsit5, {FIT_STEPS} equal steps over 5 s (diffrax.StepTo), saved every "
+        "simulation": f"Tsit5, {FIT_STEPS} equal steps over 5 s (memjax.simulate_batch, the "
+                      f"three loads in lockstep), PTP of the samples every "
                       f"{FIT_SAVE_DT * 1e3:g} ms",
         "defaults": default_values,
         "scan": [], "history": [], "elapsed_s": {},
