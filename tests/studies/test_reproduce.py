@@ -2,8 +2,8 @@
 
 The simulations themselves are checked in test_shimmy.py and test_trends.py; here: atomic
 writes, the tables beside the paper's values, a failed run reported (not raised), the bounds of
-the calibration variables, and (slow) the quick reproduction end to end and the PTP values of
-the calibration loss against diffrax.
+the calibration variables, and (slow) the quick reproduction end to end, the PTP values of the
+calibration loss against diffrax, and several road seeds in one batch against one at a time.
 """
 
 import csv
@@ -183,3 +183,25 @@ def test_calibration_ptp_lockstep_matches_vmap_of_simulate():
     np.testing.assert_array_equal(np.asarray(ref_status), 0)
     np.testing.assert_allclose(np.asarray(ptp), np.asarray(ref_ptp), rtol=1e-9, atol=0)
 
+
+@pytest.mark.slow
+def test_random_cases_by_seed_match_one_seed_at_a_time():
+    """Several road seeds in one lockstep batch give the results of one batch per seed
+    (``random_cases``): the members are independent, so equal to rounding (1e-9 relative
+    asserted on every value and error; 1 s runs, two cases, two seeds)."""
+    from memjax.studies.reproduction import random_cases, random_cases_by_seed
+
+    cases, seeds = ("1", "2"), (0, 3)
+    together = random_cases_by_seed(seeds, cases, duration=1.0, keep_series=[(3, "2")])
+    assert set(together) == set(seeds)
+    for seed in seeds:
+        alone = random_cases(cases, duration=1.0, seed=seed, keep_series=("2",))
+        assert set(together[seed]) == set(cases)
+        for case in cases:
+            a, b = together[seed][case], alone[case]
+            assert a.name == case and a.status == b.status and a.window_end == b.window_end
+            for field in ("integrated", "classical", "error"):
+                np.testing.assert_allclose([getattr(a, field)[k] for k in INDICATORS],
+                                           [getattr(b, field)[k] for k in INDICATORS],
+                                           rtol=1e-9, atol=0)
+    assert together[3]["2"].series is not None and together[0]["2"].series is None

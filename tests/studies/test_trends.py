@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from memjax.models.shimmy import INDICATORS, TABLE5
-from memjax.studies.reproduction import pulse_cases, random_cases
+from memjax.studies.reproduction import pulse_cases, random_cases_by_seed
 
 pytestmark = pytest.mark.slow
 
@@ -39,7 +39,8 @@ def pulse():
 def random_errors():
     """Median over :data:`SEEDS` of the relative error, ``{case: {indicator: float}}``, and the
     per-seed results."""
-    runs = [random_cases(seed=seed, keep_series=()) for seed in SEEDS]
+    by_seed = random_cases_by_seed(SEEDS)
+    runs = [by_seed[seed] for seed in SEEDS]
     median = {case: {k: float(np.median([r[case].error[k] for r in runs])) for k in INDICATORS}
               for case in runs[0]}
     return median, runs

@@ -14,6 +14,7 @@ from ._cases import LOADS as LOADS
 from ._cases import CaseResult as CaseResult
 from ._cases import pulse_cases as pulse_cases
 from ._cases import random_cases as random_cases
+from ._cases import random_cases_by_seed as random_cases_by_seed
 from ._cases import run_cases as run_cases
 from ._report import table_rows as table_rows
 from ._reproduce import reproduce as reproduce

@@ -1,10 +1,18 @@
 """Running the cases of the reproduction: both methods on the pulse (Table 4) and random-road
 (Table 5) cases, each set in one batched call per method, with the statistics taken over the
-window both runs reached. The pulse cases run adaptively (``jax.vmap`` of
-``simulate_shimmy``, rtol 1e-8); the random-road cases take the equal steps that
-``simulate_shimmy`` takes on a random road, the whole set in lockstep
-(``memjax.simulate_batch``: the same steps, equal to ``jax.vmap`` of ``simulate_shimmy`` to
-rounding).
+window both runs reached. The pulse cases (eq 79) run adaptively (``jax.vmap`` of
+``simulate_shimmy``, rtol 1e-8: the pulse tables are defined by these runs); the random-road
+cases (eq 80) take the equal steps that ``simulate_shimmy`` takes on a random road, the whole
+set in lockstep (``memjax.simulate_batch``: the same steps, equal to ``jax.vmap`` of
+``simulate_shimmy`` to rounding), the cases of several road seeds in one batch if asked
+(:func:`random_cases_by_seed`).
+
+The two methods' batches are independent: they are compiled and run side by side, each on its
+own XLA CPU device (memjax's CPU layout gives one single-threaded device per core), from two
+threads. The adaptive programs are compiled afresh by every process (diffrax checks the save
+times with ``equinox.error_if``, a host callback, and JAX does not keep programs with host
+callbacks in its persistent cache; docs/command_line.md), so their two compilations in
+parallel are what a second ``memjax reproduce`` waits for.
 
 Each case is compared over the time both methods reached: if one run stops (e.g. the
 mem-inerter stroke limit), both statistics are taken over ``[0, t_stop − STOP_MARGIN]`` and the
@@ -15,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 
 import equinox as eqx
 import jax
@@ -151,11 +160,13 @@ def _evaluate_batch(sol_i, sol_c, params, roads, statistic):
 
 def run_cases(names, params, roads, *, t1: float, statistic: str, save_dt: float = SAVE_DT,
               keep_series=(), on_method: Callable[[str], None] | None = None) -> dict:
-    """Run cases that share shapes with both methods, one ``jax.vmap`` call per method.
+    """Run cases that share shapes with both methods: one batched call per method (adaptive
+    ``jax.vmap`` on a pulse, lockstep on a random road), the two methods side by side from two
+    threads, each on its own device when there are several (module docstring).
 
     **Arguments:**
 
-    - `names`: case labels.
+    - `names`: case labels (any hashable values).
     - `params`, `roads`: one :class:`ShimmyParams` and one road per case (same road type and
       shapes, same static fields).
     - `t1`: end time [s] (concrete).
@@ -172,15 +183,27 @@ def run_cases(names, params, roads, *, t1: float, statistic: str, save_dt: float
         system_for(method)  # build (and cache) the systems outside any trace
     ts = jnp.linspace(0.0, t1, int(round(t1 / save_dt)) + 1)
     batch_params, batch_roads = _stack(params), _stack(roads)
-    sols = {}
-    for method in METHODS:
+    devices = jax.devices()
+
+    def run(method, device):
+        # On its own device: the two methods compile and run side by side (memjax's CPU
+        # layout gives one single-threaded XLA device per core).
+        p, r, t = jax.device_put((batch_params, batch_roads, ts), device)
         if isinstance(roads[0], RandomRoad):
-            sols[method] = _run_lockstep(batch_params, batch_roads, ts, t1, method)
+            sol = _run_lockstep(p, r, t, t1, method)
         else:
-            sols[method] = _run_batch(batch_params, batch_roads, ts, t1, method)
-        jax.block_until_ready(sols[method].status)
-        if on_method is not None:
-            on_method(method)
+            sol = _run_batch(p, r, t, t1, method)
+        return jax.block_until_ready(sol)
+
+    with ThreadPoolExecutor(max_workers=min(len(METHODS), len(devices))) as pool:
+        futures = {m: pool.submit(run, m, devices[i % len(devices)])
+                   for i, m in enumerate(METHODS)}
+        sols = {}
+        for method in METHODS:
+            sols[method] = jax.device_put(futures[method].result(), devices[0])
+            if on_method is not None:
+                on_method(method)
+    batch_params, batch_roads = jax.device_put((batch_params, batch_roads), devices[0])
     ev = jax.device_get(_evaluate_batch(sols["integrated"], sols["classical"], batch_params,
                                         batch_roads, statistic))
     codes = {m: np.asarray(jax.device_get(sols[m].status)) for m in METHODS}
@@ -246,14 +269,40 @@ def random_cases(cases=None, *, duration: float | None = None, seed: int = ROAD_
 
     ``{case: CaseResult}``.
     """
+    return random_cases_by_seed((seed,), cases, duration=duration,
+                                keep_series=[(seed, name) for name in keep_series],
+                                on_method=on_method, **overrides)[seed]
+
+
+def random_cases_by_seed(seeds, cases=None, *, duration: float | None = None, keep_series=(),
+                         on_method=None, **overrides) -> dict:
+    """:func:`random_cases` for several road seeds at once: every case on the road of every
+    seed, all in one batch per method (the runs are independent; one lockstep batch of
+    ``len(seeds) × len(cases)`` members costs far less than one batch per seed).
+
+    **Arguments:**
+
+    - `seeds`: keys of the road noise (each shared by all cases of that seed).
+    - `cases`, `duration`, `on_method`, `overrides`: as for :func:`random_cases`.
+    - `keep_series`: ``(seed, case)`` pairs whose time series are kept.
+
+    **Returns:**
+
+    ``{seed: {case: CaseResult}}``.
+    """
+    seeds = tuple(seeds)
     names = tuple(RANDOM_CASES) if cases is None else tuple(cases)
-    params, roads = [], []
-    for name in names:
-        c = RANDOM_CASES[name]
-        p = ShimmyParams.for_load(c["load"], **{"v": c["v"], **overrides})
-        params.append(p)
-        roads.append(random_road(jax.random.key(seed), c["road_class"], params=p,
-                                 duration=duration))
+    labels, params, roads = [], [], []
+    for seed in seeds:
+        for name in names:
+            c = RANDOM_CASES[name]
+            p = ShimmyParams.for_load(c["load"], **{"v": c["v"], **overrides})
+            labels.append((seed, name))
+            params.append(p)
+            roads.append(random_road(jax.random.key(seed), c["road_class"], params=p,
+                                     duration=duration))
     t1 = roads[0].duration
-    return run_cases(names, params, roads, t1=t1, statistic="rms", keep_series=keep_series,
-                     on_method=on_method)
+    results = run_cases(labels, params, roads, t1=t1, statistic="rms",
+                        keep_series=tuple(tuple(k) for k in keep_series), on_method=on_method)
+    return {seed: {name: dataclasses.replace(results[(seed, name)], name=name)
+                   for name in names} for seed in seeds}

@@ -6,10 +6,12 @@ What is run (all with the documented defaults of :class:`~memjax.models.shimmy.S
   ``jax.vmap`` call per method (the loads differ only in ``m_b``, which is data).
 - **Table 5** (random road of eq 80, RMS over the whole run): the four cases of
   :data:`~memjax.models.shimmy.TABLE5_CASES`, plus the half load at class B, 30 m/s, which the
-  paper shows only in Fig 13 (load rates 0, 0.5, 1); one ``jax.vmap`` call per method. The roads
-  of all cases come from the same key (common random numbers: each case sees the same noise ε,
-  so the class A road is exactly half the class B road at the same speed, and the comparisons of
-  Figs 11-13 are not blurred by road-to-road scatter). The paper gives no seed.
+  paper shows only in Fig 13 (load rates 0, 0.5, 1). The roads of all cases come from the same
+  key (common random numbers: each case sees the same noise ε, so the class A road is exactly
+  half the class B road at the same speed, and the comparisons of Figs 11-13 are not blurred by
+  road-to-road scatter). The paper gives no seed. In a full run the same cases on the roads of
+  the other seeds of :data:`MEDIAN_SEEDS` (for the seed median that the trend verdicts use) run
+  in the same lockstep batch: one batch per method for all seeds.
 
 The cases are run by :mod:`._cases`, reported by :mod:`._report` and judged by :mod:`._trends`;
 this module puts them together. Every output file is written atomically (temporary file and
@@ -38,7 +40,7 @@ from ._cases import (
     ROAD_SEED,
     SAVE_DT,
     pulse_cases,
-    random_cases,
+    random_cases_by_seed,
 )
 from ._report import (
     _case_json,
@@ -143,8 +145,11 @@ def reproduce(out="reproduce_out", quick: bool = False, progress: bool = True,
         record("pulse", files)
 
         bar.set_postfix_str("random roads (compiling)")
-        rnd = random_cases(duration=random_t, seed=seed,
-                           on_method=step(len(RANDOM_CASES), "random"))
+        # The road of `seed` (Table 5) and those of the seed median, all in one batch.
+        per_seed = random_cases_by_seed(
+            (seed, *seeds), duration=random_t, keep_series=[(seed, "2")],
+            on_method=step(len(RANDOM_CASES) * (1 + len(seeds)), "random"))
+        rnd = per_seed[seed]
         paper5 = {str(k): v for k, v in TABLE5.items()}
         files = [write_text(out / "table5.csv", _csv("5", rnd, paper5, _case_label)),
                  write_text(out / "table5.md", _markdown(
@@ -160,11 +165,6 @@ def reproduce(out="reproduce_out", quick: bool = False, progress: bool = True,
         record("random", files)
 
         # Trend verdicts; in a full run on the median over several roads.
-        per_seed = {seed: rnd}
-        for other in seeds:
-            bar.set_postfix_str(f"random roads, seed {other}")
-            per_seed[other] = random_cases(duration=random_t, seed=other, keep_series=(),
-                                           on_method=step(len(RANDOM_CASES), f"seed {other}"))
         used = sorted(per_seed)
         median = {c: {k: float(np.median([per_seed[x][c].error[k] for x in used]))
                       for k in INDICATORS} for c in RANDOM_CASES}
