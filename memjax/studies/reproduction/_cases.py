@@ -7,12 +7,13 @@ set in lockstep (``memjax.simulate_batch``: the same steps, equal to ``jax.vmap`
 ``simulate_shimmy`` to rounding), the cases of several road seeds in one batch if asked
 (:func:`random_cases_by_seed`).
 
-The two methods' batches are independent: they are compiled and run side by side, each on its
-own XLA CPU device (memjax's CPU layout gives one single-threaded device per core), from two
-threads. The adaptive programs are compiled afresh by every process (diffrax checks the save
-times with ``equinox.error_if``, a host callback, and JAX does not keep programs with host
-callbacks in its persistent cache; docs/command_line.md), so their two compilations in
-parallel are what a second ``memjax reproduce`` waits for.
+The two methods' batches are independent: they run side by side from two threads, each on its
+own XLA CPU device (memjax's CPU layout gives one single-threaded device per core), so the runs
+take both cores. Their tracing holds Python's lock, and their compilations measured no faster
+side by side than one after the other (docs/performance.md). The adaptive programs are compiled
+afresh by every process (diffrax checks the save times with ``equinox.error_if``, a host
+callback, and JAX does not keep programs with host callbacks in its persistent cache;
+docs/command_line.md), so their compilation is what a second ``memjax reproduce`` waits for.
 
 Each case is compared over the time both methods reached: if one run stops (e.g. the
 mem-inerter stroke limit), both statistics are taken over ``[0, t_stop − STOP_MARGIN]`` and the
@@ -186,8 +187,8 @@ def run_cases(names, params, roads, *, t1: float, statistic: str, save_dt: float
     devices = jax.devices()
 
     def run(method, device):
-        # On its own device: the two methods compile and run side by side (memjax's CPU
-        # layout gives one single-threaded XLA device per core).
+        # On its own device, so that the two methods run side by side (memjax's CPU layout
+        # gives one single-threaded XLA device per core).
         p, r, t = jax.device_put((batch_params, batch_roads, ts), device)
         if isinstance(roads[0], RandomRoad):
             sol = _run_lockstep(p, r, t, t1, method)
