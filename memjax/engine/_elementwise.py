@@ -30,6 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import lax
+from jax.custom_derivatives import SymbolicZero
 from jax.extend import core as jex_core
 
 # Element-wise primitives: the output element (i) depends only on the operand elements (i).
@@ -178,6 +179,11 @@ def _bind_elementwise(prim, params, values, out_aval):
         with jax.ensure_compile_time_eval():
             return np.asarray(prim.bind(*[np.asarray(v) for v in values], **params))
     values = [np.asarray(v) if _is_const(v) else v for v in values]
+    if prim.name in ("select_n", "clamp"):
+        # Operands of one shape (the batching rules of both assert it under jax.vmap).
+        shape = max((jnp.shape(v) for v in values), key=len)
+        return prim.bind(*[v if jnp.shape(v) == shape else jnp.broadcast_to(v, shape)
+                           for v in values], **params)
     try:
         # Rank-0 operands broadcast inside the primitive (as in the jaxprs JAX writes).
         return prim.bind(*values, **params)
@@ -397,7 +403,7 @@ def _sub_jaxpr(eqn):
 # does not apply (then the primitive falls back to ``jax.vmap``, see `_fallback`). Rules that
 # work element by element apply only while the operands are small (`_is_large`).
 
-_CALLS = ("pjit", "jit", "closed_call", "core_call", "custom_jvp_call", "custom_vjp_call",
+_CALLS = ("pjit", "jit", "closed_call", "core_call", "custom_vjp_call",
           "custom_vjp_call_jaxpr", "remat", "checkpoint", "custom_lin")
 
 
@@ -409,6 +415,95 @@ def _rule_call(eqn, invals, in_avals, ctx):
     # go to the primal jaxpr unchanged.
     jaxpr, consts = sub
     return _eval_jaxpr(jaxpr, consts, invals, ctx)
+
+
+def _rule_custom_jvp(eqn, invals, in_avals, ctx):
+    """A ``jax.custom_jvp`` call, evaluated element-wise with its derivative rule kept.
+
+    The call's primal jaxpr and its JVP jaxpr are both evaluated element-wise, joined again by
+    a ``jax.custom_jvp`` over the non-constant elements of the operands, so that JAX
+    differentiates the batched function by the rule (e.g. the mass solve's
+    ``dy = M⁻¹ (db − dM y)``, ``memjax/engine/_masssolve.py``) rather than through the
+    operations of the primal. Each output element is a batch vector if any operand element
+    is one, else a scalar.
+    """
+    if _is_large(invals, in_avals):
+        return _rule_call(eqn, invals, in_avals, ctx)
+    params = eqn.params
+    num_consts = params["num_consts"]
+    closed = params["call_jaxpr"]
+    jvp_thunk = params["jvp_jaxpr_fun"]
+    elems = [_elems(x, a, ctx) for x, a in zip(invals, in_avals)]
+    slots = [(k, i) for k, e in enumerate(elems) for i, v in enumerate(e.flat)
+             if not _is_const(v)]
+    if not slots:
+        return _rule_call(eqn, invals, in_avals, ctx)
+    values = [elems[k].flat[i] for k, i in slots]
+    shape = (ctx.size,) if any(_is_batched(v) for v in values) else ()
+    out_avals = [v.aval for v in eqn.outvars]
+
+    def differentiable(aval):
+        return jnp.issubdtype(aval.dtype, jnp.inexact)
+
+    def rebuild(vs, zero=False):
+        out = [np.empty(e.shape, dtype=object) for e in elems]
+        for k, e in enumerate(elems):
+            for i, v in enumerate(e.flat):
+                out[k].flat[i] = (np.zeros((), in_avals[k].dtype if differentiable(in_avals[k])
+                                           else jax.dtypes.float0) if zero else v)
+        for (k, i), v in zip(slots, vs):
+            if v is not None and not (zero and not differentiable(in_avals[k])):
+                out[k].flat[i] = v
+        return out
+
+    def flat(outs, avals, tangent=False):
+        leaves = []
+        for o, aval in zip(outs, avals):
+            if tangent and not differentiable(aval):
+                leaves.extend(np.zeros(shape, jax.dtypes.float0)
+                              for _ in range(math.prod(aval.shape)))
+                continue
+            for v in _elems(o, aval, ctx).flat:
+                leaves.append(jnp.broadcast_to(jnp.asarray(v, aval.dtype), shape))
+        return leaves
+
+    def unflat(leaves):
+        outs, pos = [], 0
+        for aval in out_avals:
+            n = math.prod(aval.shape)
+            e = np.empty(n, dtype=object)
+            for i in range(n):
+                e[i] = leaves[pos + i]
+            outs.append(e.reshape(aval.shape))
+            pos += n
+        return outs
+
+    @jax.custom_jvp
+    def call(*vs):
+        return flat(_eval_jaxpr(closed.jaxpr, closed.consts, rebuild(vs), ctx), out_avals)
+
+    def call_jvp(primals, tangents):
+        # Symbolic zeros (`symbolic_zeros=True`): an operand none of whose elements has a
+        # tangent is left out of the JVP jaxpr, as JAX leaves it out of a primal's JVP.
+        # A rule without symbolic zeros gets every tangent, zeros included (float0 ones for
+        # integer operands), as JAX would pass them.
+        tangents = [None if isinstance(t, SymbolicZero) else t for t in tangents]
+        moving = {k for (k, _), t in zip(slots, tangents) if t is not None}
+        in_zeros = [params["symbolic_zeros"]
+                    and not (differentiable(in_avals[k]) and k in moving)
+                    for k in range(num_consts, len(invals))]
+        ins = rebuild(primals)[num_consts:]
+        tins = rebuild(tangents, zero=True)[num_consts:]
+        jaxpr, consts, out_zeros = jvp_thunk.call_wrapped(*in_zeros)
+        outs = _eval_jaxpr(jaxpr, consts,
+                           ins + [t for t, z in zip(tins, in_zeros) if not z], ctx)
+        primal_outs, nonzero = outs[:len(out_avals)], iter(outs[len(out_avals):])
+        tangent_outs = [np.zeros(aval.shape, aval.dtype) if z else next(nonzero)
+                        for z, aval in zip(out_zeros, out_avals)]
+        return (flat(primal_outs, out_avals), flat(tangent_outs, out_avals, tangent=True))
+
+    call.defjvp(call_jvp, symbolic_zeros=True)
+    return unflat(call(*values))
 
 
 def _rule_platform_index(eqn, invals, in_avals, ctx):
@@ -552,6 +647,7 @@ def _rule_cond(eqn, invals, in_avals, ctx):
 
 _RULES = {
     **{name: _rule_call for name in _CALLS},
+    "custom_jvp_call": _rule_custom_jvp,
     **{name: _rule_elementwise for name in _ELEMENTWISE},
     **{name: _rule_move for name in _MOVE},
     **{name: _rule_reduce for name in _REDUCE},

@@ -117,12 +117,13 @@ def compressed_mass(structure: MassStructure, directional, dtype):
     return mass
 
 
-def structured_cholesky_solve(structure: MassStructure, mass, rhs, pivot_tol):
-    """Solve ``M y = rhs`` by an unrolled Cholesky that skips structural zeros.
+def structured_cholesky(structure: MassStructure, mass, pivot_tol):
+    """The Cholesky factor ``L Lᵀ = M`` unrolled into scalar operations over the fill pattern.
 
-    **Returns:** ``(y, ok)``; ``ok`` is ``False`` if a pivot is not positive relative to
-    ``pivot_tol × max diag M`` (singular or indefinite ``M``), and then ``y = 0`` (for a
-    finite ``M``: the right-hand side is zeroed and a failed pivot replaced by 1).
+    **Returns:** ``(chol, ok)``: ``chol[i][j]`` the entries of ``L`` on the fill pattern
+    (``None`` elsewhere) and ``ok``, ``False`` if a pivot is not positive relative to
+    ``pivot_tol × max diag M`` (singular or indefinite ``M``); a failed pivot is replaced by
+    1, so that the factor stays finite for a finite ``M``.
     """
     n = structure.n
     fill = structure.fill
@@ -140,17 +141,34 @@ def structured_cholesky_solve(structure: MassStructure, mass, rhs, pivot_tol):
                 off = mass[i, j] - sum((chol[i][k] * chol[j][k] for k in range(j)
                                         if fill[i][k] and fill[j][k]), 0.0)
                 chol[i][j] = off / d
-    # A failed factorisation gives y = 0: the right-hand side is zeroed, not y. A mask on y
-    # made every fused kernel that reads y recompute the pivot checks behind `ok` (XLA
-    # copies cheap producers into their readers); in the compiled shimmy loop that was 9,900
-    # of 38,300 element operations per member and step.
-    rhs = jnp.where(ok, rhs, 0.0)
+    return chol, ok
+
+
+def structured_substitute(structure: MassStructure, chol, rhs):
+    """``y = L⁻ᵀ L⁻¹ rhs`` for a factor of :func:`structured_cholesky`: the forward and the
+    backward substitution, skipping the structural zeros of ``L``."""
+    n = structure.n
+    fill = structure.fill
     z = [None] * n
     for i in range(n):
-        z[i] = (rhs[i] - sum((chol[i][k] * z[k] for k in range(i) if fill[i][k]), 0.0)) / chol[i][i]
+        z[i] = (rhs[i] - sum((chol[i][k] * z[k] for k in range(i) if fill[i][k]), 0.0)
+                ) / chol[i][i]
     y = [None] * n
     for i in reversed(range(n)):
         y[i] = (z[i] - sum((chol[k][i] * y[k] for k in range(i + 1, n) if fill[k][i]), 0.0)
                 ) / chol[i][i]
-    y = jnp.stack(y)
-    return y, ok
+    return jnp.stack(y)
+
+
+def structured_cholesky_solve(structure: MassStructure, mass, rhs, pivot_tol):
+    """Solve ``M y = rhs`` by an unrolled Cholesky that skips structural zeros.
+
+    **Returns:** ``(y, ok)``; ``ok`` is ``False`` if a pivot is not positive relative to
+    ``pivot_tol × max diag M`` (singular or indefinite ``M``), and then ``y = 0`` (for a
+    finite ``M``: the right-hand side is zeroed and a failed pivot replaced by 1).
+    """
+    chol, ok = structured_cholesky(structure, mass, pivot_tol)
+    # A failed factorisation gives y = 0: the right-hand side is zeroed, not y. A mask on y
+    # made every fused kernel that reads y recompute the pivot checks behind `ok` (XLA
+    # copies cheap producers into their readers).
+    return structured_substitute(structure, chol, jnp.where(ok, rhs, 0.0)), ok

@@ -29,13 +29,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._custom_types import Args, Array, Float, Scalar, ScalarFunction
+from ._masssolve import mass_solver
 from ._status import status_messages
-from ._structure import (
-    MassStructure,
-    compressed_mass,
-    detect_structure,
-    structured_cholesky_solve,
-)
+from ._structure import MassStructure, compressed_mass, detect_structure
 
 #: Relative pivot size below which a Cholesky factor counts as singular. The shimmy model's
 #: mass matrices span about 6 decades (kg·m² of a wheel to the ~20 kg mem-inerter), so a bound
@@ -120,21 +116,6 @@ def euler_lagrange_parts(
 
 
 _euler_lagrange_parts_jit = jax.jit(euler_lagrange_parts, static_argnums=(0, 1, 6))
-
-
-def _cholesky_solve(mass, rhs, pivot_tol):
-    """Solve ``M y = rhs`` by Cholesky; also say whether ``M`` is positive definite.
-
-    A failed factorisation is replaced by the identity before the solve so that the returned
-    ``y`` is finite (zero); the caller reports the failure through the run's status.
-    """
-    chol = jnp.linalg.cholesky(mass)
-    diag = jnp.diagonal(chol)
-    scale = jnp.max(jnp.abs(jnp.diagonal(mass)))
-    ok = jnp.all(jnp.isfinite(chol)) & (jnp.min(diag) ** 2 > pivot_tol * scale)
-    chol = jnp.where(ok, chol, jnp.eye(mass.shape[0], dtype=mass.dtype))
-    y = jax.scipy.linalg.cho_solve((chol, True), rhs)
-    return jnp.where(ok, y, 0.0), ok
 
 
 class AbstractLagrangianSystem(eqx.Module):
@@ -259,10 +240,12 @@ class AbstractLagrangianSystem(eqx.Module):
 
     def solve_mass(self, mass, rhs):
         """``(y, ok)``: the solution of ``M y = rhs`` by (sparse, if :attr:`mass_structure`)
-        Cholesky, and whether ``M`` is positive definite (``y`` is zero where it is not)."""
-        if self.mass_structure is None:
-            return _cholesky_solve(mass, rhs, self.pivot_tol)
-        return structured_cholesky_solve(self.mass_structure, mass, rhs, self.pivot_tol)
+        Cholesky, and whether ``M`` is positive definite (``y`` is zero where it is not).
+
+        Differentiated, the solve reuses its factor: ``dy = M⁻¹ (db − dM y)``, two triangular
+        solves per tangent instead of the derivative of the factorisation
+        (``memjax/engine/_masssolve.py``)."""
+        return mass_solver(self.mass_structure, self.pivot_tol)(mass, rhs)
 
     def mass_matrix_ok(self, t, state: State, args: Args = None):
         """Whether the mass matrix at a state is positive definite (to :attr:`pivot_tol`)."""
