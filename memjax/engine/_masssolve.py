@@ -55,7 +55,7 @@ def _structured_matvec(structure: MassStructure, mass, y):
 def mass_solver(structure: MassStructure | None, pivot_tol: float):
     """``solve(mass, rhs) -> (y, ok)``: ``y`` solves ``M y = rhs`` by Cholesky (unrolled over
     the fill pattern of `structure`, or dense if it is ``None``), ``ok`` says whether ``M`` is
-    positive definite to `pivot_tol` (see ``memjax.engine.DEFAULT_PIVOT_TOL``), and ``y = 0``
+    positive definite to `pivot_tol` (a system's ``pivot_tol``), and ``y = 0``
     where it is not.
 
     Its derivative is ``dy = M⁻¹ (db − dM y)`` with the factor of the solve (module
