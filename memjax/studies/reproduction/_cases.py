@@ -9,8 +9,8 @@ set in lockstep (``memjax.simulate_batch``: the same steps, equal to ``jax.vmap`
 
 The two methods' batches are independent: they run side by side from two threads, each on its
 own XLA CPU device (memjax's CPU layout gives one single-threaded device per core), so the runs
-take both cores. Their tracing holds Python's lock, and their compilations measured no faster
-side by side than one after the other (docs/performance.md). The adaptive programs are compiled
+take both cores. Their tracing holds Python's lock, and their compilations gain nothing from
+running side by side (docs/performance.md has the measurements). The adaptive programs are compiled
 afresh by every process (diffrax checks the save times with ``equinox.error_if``, a host
 callback, and JAX does not keep programs with host callbacks in its persistent cache;
 docs/command_line.md), so their compilation is what a second ``memjax reproduce`` waits for.
