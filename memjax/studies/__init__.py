@@ -4,7 +4,8 @@ the reproduction of the paper (:mod:`memjax.studies.reproduction`).
 - :func:`run_sweep` evaluates a member function ``fn(member) -> {name: value}`` over a
   :class:`Grid` (cartesian product) or :class:`Cases` (a list), in fixed-size compiled,
   vmapped chunks, sharded over devices, resumable from an on-disk store, into an
-  ``xarray.Dataset``.
+  ``xarray.Dataset``; a :class:`ChunkStore` knows which sweep filled it and refuses another,
+  and :func:`failure_summary` says how many members failed and why.
 - :func:`gradient`, :func:`value_and_gradient` and :func:`normalized_sensitivities`
   differentiate ``fn(params, adjoint)`` in reverse or forward mode, at a point or over a sweep.
 - :func:`size_meminerter` designs the fluid mem-inerter geometry with any optax optimiser under
@@ -14,6 +15,7 @@ the reproduction of the paper (:mod:`memjax.studies.reproduction`).
 from ._atomic import atomic_write as atomic_write
 from ._atomic import write_json as write_json
 from ._atomic import write_text as write_text
+from ._failures import failure_summary as failure_summary
 from ._sensitivity import AUTO_FORWARD_MAX as AUTO_FORWARD_MAX
 from ._sensitivity import adjoint_for as adjoint_for
 from ._sensitivity import gradient as gradient
@@ -29,4 +31,8 @@ from ._sizing import sizing_mode as sizing_mode
 from ._spec import AbstractSpec as AbstractSpec
 from ._spec import Cases as Cases
 from ._spec import Grid as Grid
+from ._store import ChunkStore as ChunkStore
+from ._store import DamagedChunk as DamagedChunk
+from ._store import StoreBusy as StoreBusy
+from ._store import StoreMismatch as StoreMismatch
 from ._sweep import run_sweep as run_sweep

@@ -5,7 +5,8 @@ chunks, with on-disk resume, shared by the tasks of a job array or the processes
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable, Sequence
+import logging
+from collections.abc import Callable, Mapping, Sequence
 
 import equinox as eqx
 import jax
@@ -14,8 +15,12 @@ import xarray as xr
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from tqdm.auto import tqdm
 
+from ._failures import failure_summary
+from ._fingerprint import digest, sweep_identity
 from ._spec import AbstractSpec, as_spec
-from ._store import ChunkStore
+from ._store import ChunkStore, DamagedChunk
+
+logger = logging.getLogger("memjax.studies")
 
 #: Names that :func:`run_sweep` adds to the result: they cannot be outputs of ``fn``.
 FAILED = "failed"
@@ -120,6 +125,9 @@ def run_sweep(
     devices: Sequence[jax.Device] | None = None,
     on_chunk: Callable[[int, dict[str, np.ndarray]], None] | None = None,
     shard: tuple[int, int] | None = None,
+    overwrite: bool = False,
+    fn_key: str | None = None,
+    metadata: Mapping | None = None,
 ) -> xr.Dataset | None:
     """Evaluate ``fn`` on every member of a parameter sweep, in compiled, vmapped chunks.
 
@@ -158,8 +166,8 @@ def run_sweep(
     store by then, in which case it assembles, writes ``sweep.nc`` and returns the Dataset; so
     the last task to finish, or a later call without `shard` (which computes whatever is still
     missing), assembles the result. A task killed on the way is resumed by running it again.
-    Every task must run the same ``fn`` (not checked) on the same spec and chunk size and the
-    same number of devices (the manifest checks the spec and the rounded chunk size).
+    Every task must run the same ``fn`` on the same spec and chunk size and the same number of
+    devices (the manifest checks the fingerprint below, with the rounded chunk size).
 
     **Several processes (``jax.distributed``).** After ``jax.distributed.initialize(...)`` in
     every process of the same script (``jax.process_count() > 1``), chunk ``c`` goes to process
@@ -174,13 +182,33 @@ def run_sweep(
     chunks (``tests/studies/test_distributed.py``).
 
     **Persistence.** With ``store="path/dir"`` every finished chunk is written atomically as
-    ``chunk_NNNNNN.npz`` (temporary file in the same directory, ``fsync``, ``os.replace``), next
-    to a ``manifest.json`` holding the hash of the spec (parameter names, dtypes, values, dims)
-    and of the chunk size. Calling ``run_sweep`` again with the same spec and ``chunk_size``
-    resumes: finished chunks are loaded, not recomputed. A store whose manifest differs is
-    refused with ``ValueError``. ``fn`` itself cannot be hashed across processes: after changing
-    ``fn``, use a new directory. The final Dataset is written atomically to ``sweep.nc``
+    ``chunk_NNNNNN.npz`` (temporary file in the same directory, ``fsync``, ``os.replace``) with
+    a SHA-256 checksum of its contents, next to a ``manifest.json`` that records what decides
+    the results: the member function (its module and qualified name, and the values bound to
+    it: ``functools.partial`` arguments, closure values, ``equinox.Module`` and dataclass
+    fields, default arguments, the code of a user function and of the module-level functions
+    it calls; library functions are pinned by the package versions), the members (parameter
+    names, dtypes, values, dims), the chunk size, `metadata`, JAX's 64-bit mode and backend,
+    and the versions of memjax, jax, jaxlib, diffrax, equinox, numpy and Python; its hash is
+    the store's fingerprint (the Dataset's ``store_fingerprint``). Calling ``run_sweep`` again
+    with the same fingerprint resumes: finished chunks are verified and loaded, not recomputed;
+    a chunk whose file is damaged (unreadable, or its checksum does not match) is removed with
+    a ``RuntimeWarning`` and computed again, never returned. A store with another fingerprint
+    is refused with ``ValueError`` before anything is computed, naming what differs (e.g. ``the
+    values bound to the member function``, ``scenario key duration (stored 0.5, now 1.0)``):
+    use a new store, or ``overwrite=True`` to discard its chunks. Module-level data that `fn`
+    reads as a global is not part of the fingerprint (a counter or cache would change it at
+    every call): pass a setting that decides the results as a partial argument or closure
+    value. A `fn` holding state with no such description (an object of an arbitrary class, a
+    lock, a file) is refused for a store unless `fn_key` names it. While a single writer runs,
+    it holds the store's lock: a second writer on the same store is refused (``ValueError``)
+    rather than mixing its chunks in. The final Dataset is written atomically to ``sweep.nc``
     (NetCDF, engine h5netcdf).
+
+    **Failures said.** The Dataset's ``failures`` attribute counts the failed members by status
+    with the legend's messages (:func:`memjax.studies.failure_summary`, e.g. ``"50 of 144
+    members failed: 30 constraint violated: ... (status 5); ..."``); it is also logged (logger
+    ``memjax.studies``, level INFO).
 
     **Arguments:**
 
@@ -196,6 +224,14 @@ def run_sweep(
       stored), with its outputs (padding dropped); not called for chunks loaded from the store.
     - `shard`: ``(i, n)``, this job's share of a job array (see above; needs `store`), or
       ``None`` for every chunk (or this process's share under ``jax.distributed``).
+    - `overwrite`: with `store`, discard the chunks of a store that holds another sweep
+      instead of refusing it (not with `shard` or under ``jax.distributed``).
+    - `fn_key`: with `store`, a non-empty string of your own that names `fn` and everything
+      that decides its results, in place of the fingerprint of `fn`'s state (required for a
+      `fn` whose state cannot be fingerprinted; change it whenever the results would change).
+    - `metadata`: with `store`, a JSON-serialisable dict with string keys that also decides
+      the results (``memjax sweep`` passes its scenario): recorded in the manifest, part of
+      the fingerprint, and named key by key when it differs.
 
     **Returns:**
 
@@ -205,12 +241,14 @@ def run_sweep(
     non-finite floating-point output; a failed member's other values are kept as ``fn``
     returned them, e.g. NaN), on the spec's dimensions and coordinates. ``attrs`` record
     ``chunk_size``, ``n_chunks``, ``chunks_computed``, ``chunks_loaded`` (by this call),
-    ``n_failed`` and ``n_devices`` (this process's); each output variable has the ``units``
+    ``n_failed``, ``failures`` (see above), ``n_devices`` (this process's) and, with a store,
+    ``store_fingerprint``; each output variable has the ``units``
     attribute that ``fn.units`` gives it (``{output: unit}``, if `fn` has one), and ``status``
     has a ``legend`` from ``fn.status_messages`` (the message of each code, if `fn` has them).
     """
     spec = as_spec(grid_or_list)
-    if not (isinstance(chunk_size, int | np.integer) and chunk_size >= 1):
+    if not (isinstance(chunk_size, int | np.integer) and not isinstance(chunk_size, bool)
+            and chunk_size >= 1):
         raise ValueError(f"chunk_size must be an integer >= 1 (got {chunk_size!r})")
     n_processes = jax.process_count()
     rank, n_owners = _owner(shard, n_processes)
@@ -241,17 +279,51 @@ def run_sweep(
     def indices(i):
         return np.arange(i * chunk, min((i + 1) * chunk, n))
 
-    chunk_store = None
-    finished: list[int] = []
-    if store is not None:
-        chunk_store = ChunkStore(store, {"fingerprint": spec.fingerprint(), "chunk_size": chunk,
-                                         "n_members": n, "parameters": list(members)},
-                                 shared=n_owners > 1)
-        finished = chunk_store.finished(n_chunks)
-    own = [i for i in range(n_chunks) if i % n_owners == rank]
-    todo = [i for i in own if i not in finished]
+    if not isinstance(overwrite, bool):
+        raise ValueError(f"overwrite must be True or False (got {overwrite!r})")
+    if overwrite and (shard is not None or n_processes > 1):
+        raise ValueError("overwrite=True discards the store's chunks: it needs the only "
+                         "writer, not a shard of a job array or a jax.distributed process")
+    if store is None and (overwrite or fn_key is not None or metadata is not None):
+        raise ValueError("overwrite, fn_key and metadata describe a store: pass store= too")
 
     results: list[dict[str, np.ndarray] | None] = [None] * n_chunks
+    chunk_store = None
+    identity = None
+    if store is not None:
+        identity = sweep_identity(fn, spec.fingerprint(), chunk, fn_key=fn_key,
+                                  metadata=None if metadata is None else dict(metadata))
+        chunk_store = ChunkStore(store, {"fingerprint": digest(identity), "identity": identity,
+                                         "n_members": n, "parameters": list(members)},
+                                 shared=n_owners > 1, overwrite=overwrite)
+    try:
+        return _run(fn, spec, chunk, chunk_store, results, indices, members, sharding, rank,
+                    n_owners, n_processes, shard, progress, on_chunk, n_dev)
+    finally:
+        if chunk_store is not None:
+            chunk_store.close()
+
+
+def _verified(chunk_store, i, index):
+    """Chunk `i` from the store, or ``None`` if it is missing or damaged (then removed)."""
+    try:
+        return chunk_store.load(i, index)
+    except FileNotFoundError:
+        return None
+    except DamagedChunk as exc:
+        chunk_store.discard_damaged(i, str(exc))
+        return None
+
+
+def _run(fn, spec, chunk, chunk_store, results, indices, members, sharding, rank, n_owners,
+         n_processes, shard, progress, on_chunk, n_dev):
+    n, n_chunks = spec.size, len(results)
+    if chunk_store is not None:
+        for i in chunk_store.finished(n_chunks):  # every stored chunk verified before use
+            results[i] = _verified(chunk_store, i, indices(i))
+    own = [i for i in range(n_chunks) if i % n_owners == rank]
+    todo = [i for i in own if results[i] is None]
+
     names = None
     with tqdm(total=len(own), initial=len(own) - len(todo), disable=not progress, unit="chunk",
               desc="sweep" if n_owners == 1 else f"sweep {rank}/{n_owners}") as bar:
@@ -282,12 +354,15 @@ def run_sweep(
         # them have passed this point.
         multihost_utils.sync_global_devices("memjax.run_sweep: chunks stored")
     if chunk_store is not None:
+        for i in range(n_chunks):
+            if results[i] is None:
+                results[i] = _verified(chunk_store, i, indices(i))
         missing = [i for i in range(n_chunks) if results[i] is None]
-        stored = set(chunk_store.finished(n_chunks))
-        if shard is not None and not stored.issuperset(missing):
+        if missing and shard is not None:
             return None
-        for i in missing:
-            results[i] = chunk_store.load(i, indices(i))
+        if missing:
+            raise ValueError(f"chunks {missing} of the store {str(chunk_store.directory)!r} "
+                             "are missing or damaged: run the sweep again to compute them")
     loaded = n_chunks - len(todo)
 
     keys = list(results[0])
@@ -306,8 +381,12 @@ def run_sweep(
     attrs = {"chunk_size": chunk, "n_chunks": n_chunks,
              "chunks_computed": len(todo), "chunks_loaded": loaded,
              "n_failed": int(failed.sum()), "n_devices": n_dev}
+    if chunk_store is not None:
+        attrs["store_fingerprint"] = chunk_store.fingerprint
     dataset = _dataset(spec, outputs, attrs)
     _describe(dataset, fn)
+    dataset.attrs["failures"] = failure_summary(dataset)
+    logger.info("run_sweep: %s", dataset.attrs["failures"])
     if chunk_store is not None and jax.process_index() == 0:
         chunk_store.save_dataset(dataset)
     return dataset

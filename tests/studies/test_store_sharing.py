@@ -18,7 +18,7 @@ def _race(directory, manifests):
     def open_store(k):
         barrier.wait()
         try:
-            ChunkStore(directory, manifests[k], shared=True)
+            ChunkStore(directory, manifests[k], shared=True).close()
             outcome[k] = "ok"
         except ValueError as exc:
             outcome[k] = str(exc)
@@ -48,11 +48,13 @@ def test_manifest_is_created_once(tmp_path, attempt):
 def test_shared_store_keeps_the_leftovers_of_other_writers(tmp_path):
     manifest = {"fingerprint": "f", "chunk_size": 2}
     store = ChunkStore(tmp_path, manifest)
+    store.close()
     mine = tmp_path / f".{store.chunk_path(0).name}.abc.tmp"
     theirs = tmp_path / f".{store.chunk_path(1).name}.def.tmp"
     for path in (mine, theirs):
         path.write_bytes(b"half a chunk")
-    ChunkStore(tmp_path, manifest, shared=True).clear(0)
+    with ChunkStore(tmp_path, manifest, shared=True) as shared:
+        shared.clear(0)
     assert not mine.exists() and theirs.exists()  # another writer may be writing chunk 1
-    ChunkStore(tmp_path, manifest)  # the only writer: every leftover goes
+    ChunkStore(tmp_path, manifest).close()  # the only writer: every leftover goes
     assert not theirs.exists()
