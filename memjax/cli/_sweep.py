@@ -230,19 +230,20 @@ def _nearest_existing(path: Path) -> Path:
     return path
 
 
-def _can_create(key: str, path: Path) -> None:
-    """Refuse `path` unless it can be created: its nearest existing ancestor is a folder in
-    which a file can be made (checked with a temporary file, removed at once)."""
-    folder = _nearest_existing(path.parent)
-    if not folder.is_dir():
-        raise UsageError(f"{key}: {str(path)!r} cannot be created: {str(folder)!r} is a file, "
-                         "not a folder")
+def _can_create(key: str, path: Path, *, folder: bool = False) -> None:
+    """Refuse `path` (a file, or with `folder` a folder to hold files) unless it can be
+    created or written: the nearest existing folder on its way is one in which a file can be
+    made (checked with a temporary file, removed at once)."""
+    existing = _nearest_existing(path if folder else path.parent)
+    if not existing.is_dir():
+        raise UsageError(f"{key}: {str(path)!r} cannot be created: {str(existing)!r} is a "
+                         "file, not a folder")
     try:
-        fd, probe = tempfile.mkstemp(dir=folder, prefix=".memjax-write-check.")
+        fd, probe = tempfile.mkstemp(dir=existing, prefix=".memjax-write-check.")
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        raise UsageError(f"{key}: {str(path)!r} cannot be created (folder {str(folder)!r}: "
+        raise UsageError(f"{key}: {str(path)!r} cannot be created (folder {str(existing)!r}: "
                          f"{exc.strerror or exc})") from None
 
 
@@ -299,7 +300,7 @@ def _store(value, default: str) -> Path:
         if others:
             raise UsageError(f"store: {str(path)!r} is a folder of other files (e.g. "
                              f"{others[0]!r}), not a sweep store: give a new or empty folder")
-    _can_create("store", path / ChunkStore.MANIFEST)
+    _can_create("store", path, folder=True)
     return path
 
 

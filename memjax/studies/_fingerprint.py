@@ -249,11 +249,13 @@ def _check_key(fn_key) -> str:
 
 
 def _check_metadata(metadata) -> dict:
-    if not isinstance(metadata, dict) or not all(isinstance(k, str) for k in metadata):
+    from collections.abc import Mapping
+
+    if not isinstance(metadata, Mapping) or not all(isinstance(k, str) for k in metadata):
         raise ValueError(f"metadata must be a dict with string keys (got "
                          f"{type(metadata).__name__})")
     try:
-        return json.loads(json.dumps(metadata, allow_nan=False))
+        return json.loads(json.dumps(dict(metadata), allow_nan=False))
     except (TypeError, ValueError) as exc:
         raise ValueError(f"metadata must be JSON-serialisable with finite numbers ({exc})") \
             from None
@@ -268,7 +270,8 @@ def sweep_identity(fn, spec_fingerprint: str, chunk_size: int, *, fn_key=None,
     inner = fn
     while isinstance(inner, functools.partial):
         inner = inner.func
-    name = _name(inner)
+    name = _name(inner if isinstance(inner, types.FunctionType | types.MethodType | type)
+                 else type(inner))
     if fn_key is not None:
         member = {"name": name, "key": _check_key(fn_key)}
     else:

@@ -166,6 +166,13 @@ class ChunkStore:
         self._lock_fd = None
         if self.directory.exists() and not self.directory.is_dir():
             raise ValueError(f"store: {str(self.directory)!r} exists and is not a folder")
+        if self.directory.is_dir() and not (self.directory / MANIFEST).exists():
+            others = [p.name for p in self.directory.iterdir() if p.name != LOCK
+                      and not (p.name.startswith(".") and p.name.endswith(".tmp"))]
+            if others:
+                raise ValueError(
+                    f"store: {str(self.directory)!r} is a folder of other files (e.g. "
+                    f"{sorted(others)[0]!r}), not a sweep store: give a new or empty folder")
         self.directory.mkdir(parents=True, exist_ok=True)
         self._lock()
         try:
@@ -193,12 +200,6 @@ class ChunkStore:
         self.fingerprint = manifest["fingerprint"]
         path = self.directory / MANIFEST
         if not path.exists():
-            others = [p.name for p in self.directory.iterdir() if p.name != LOCK
-                      and not (p.name.startswith(".") and p.name.endswith(".tmp"))]
-            if others:
-                raise ValueError(
-                    f"store: {str(self.directory)!r} is a folder of other files (e.g. "
-                    f"{sorted(others)[0]!r}), not a sweep store: give a new or empty folder")
             _create_once(path, json.dumps(manifest, indent=1))
         try:
             found = json.loads(path.read_text(encoding="utf-8"))
@@ -229,7 +230,7 @@ class ChunkStore:
 
     def close(self) -> None:
         """Release the store's lock (also when the process ends, however it ends)."""
-        if self._lock_fd is not None:
+        if getattr(self, "_lock_fd", None) is not None:
             os.close(self._lock_fd)
             self._lock_fd = None
 

@@ -246,6 +246,9 @@ def run_sweep(
     attribute that ``fn.units`` gives it (``{output: unit}``, if `fn` has one), and ``status``
     has a ``legend`` from ``fn.status_messages`` (the message of each code, if `fn` has them).
     """
+    if not callable(fn):
+        raise ValueError(f"fn must be callable, a function of one member (got "
+                         f"{type(fn).__name__})")
     spec = as_spec(grid_or_list)
     if not (isinstance(chunk_size, int | np.integer) and not isinstance(chunk_size, bool)
             and chunk_size >= 1):
@@ -292,7 +295,7 @@ def run_sweep(
     identity = None
     if store is not None:
         identity = sweep_identity(fn, spec.fingerprint(), chunk, fn_key=fn_key,
-                                  metadata=None if metadata is None else dict(metadata))
+                                  metadata=metadata)
         chunk_store = ChunkStore(store, {"fingerprint": digest(identity), "identity": identity,
                                          "n_members": n, "parameters": list(members)},
                                  shared=n_owners > 1, overwrite=overwrite)
