@@ -139,7 +139,9 @@ def run_sweep(
     does not. It must use ``jax.numpy`` only on the member's values (they are tracers).
 
     Members are evaluated ``chunk_size`` at a time by ``jax.vmap(fn)`` under one ``jit``, or,
-    if `fn` has a batched form (``fn.batched``, also through a ``functools.partial`` of `fn`:
+    if `fn` has a batched form (``fn.batched``: the declared field of a
+    :class:`memjax.models.SweepMember`, or an attribute of a function; also through a
+    ``functools.partial`` of `fn`:
     a function of the whole chunk ``{name: (B,) array}``, such as
     :func:`memjax.models.shimmy.shimmy_batch` for ``shimmy_member``, which runs the chunk in
     lockstep with :func:`memjax.simulate_batch`), by that batched form. The
@@ -244,7 +246,10 @@ def run_sweep(
     ``n_failed``, ``failures`` (see above), ``n_devices`` (this process's) and, with a store,
     ``store_fingerprint``; each output variable has the ``units``
     attribute that ``fn.units`` gives it (``{output: unit}``, if `fn` has one), and ``status``
-    has a ``legend`` from ``fn.status_messages`` (the message of each code, if `fn` has them).
+    has a ``legend`` from ``fn.status_messages`` (the message of each code, if `fn` has them):
+    the declared fields of a :class:`memjax.models.SweepMember` (``shimmy_member``,
+    ``figure4_member`` and ``shimmy_fractional_member`` are ones), or attributes set on a
+    plain function.
     """
     if not callable(fn):
         raise ValueError(f"fn must be callable, a function of one member (got "

@@ -16,6 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ...elements import FluidMemInerter
+from .._member import SweepMember
 from ...engine import (
     ClassicalLagrangian,
     Each,
@@ -162,9 +163,9 @@ def figure4_batch(params: Mapping, *, t1: float = 2.0, steps: int = 400,
             "t_final": sol.t_final, "status": sol.status}
 
 
-#: The batched form that :func:`memjax.studies.run_sweep` uses for :func:`figure4_member`.
-figure4_member.batched = figure4_batch
-#: Units of the outputs of :func:`figure4_member` (for sweep results).
-figure4_member.units = {"ptp_x": "m", "rms_acc": "m/s^2", "peak_stroke": "m", "t_final": "s"}
-#: The message of each status code of a run.
-figure4_member.status_messages = FIGURE4.status_messages
+#: :func:`figure4_member` as a :class:`~memjax.models.SweepMember`: its batched form
+#: (:func:`figure4_batch`), the units of its outputs and the message of each status code.
+figure4_member = SweepMember(
+    figure4_member, batched=figure4_batch,
+    units={"ptp_x": "m", "rms_acc": "m/s^2", "peak_stroke": "m", "t_final": "s"},
+    status_messages=FIGURE4.status_messages)

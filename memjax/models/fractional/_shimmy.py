@@ -22,7 +22,7 @@ import numpy as np
 
 import memjax
 from memjax import elements
-from memjax.models import shimmy
+from memjax.models import SweepMember, shimmy
 
 _ZB, _ZS1, _ZS2, _THR = (shimmy.COORDINATES.index(n) for n in ("z_b", "z_s1", "z_s2", "theta_r"))
 #: Slip angles of the integer-order model come first among the auxiliary states.
@@ -283,5 +283,11 @@ def shimmy_alpha_sensitivity(member: Mapping, **kwargs) -> dict:
     return {name: (values[name], tangents[name]) for name in values}
 
 
-#: The batched form that :func:`memjax.studies.run_sweep` uses for this member function.
-shimmy_fractional_member.batched = shimmy_fractional_batch
+#: :func:`shimmy_fractional_member` as a :class:`~memjax.models.SweepMember`: its batched form
+#: (:func:`shimmy_fractional_batch`), the units of its outputs and its status legend (the
+#: stroke constraints of the integer-order model, reused unchanged).
+shimmy_fractional_member = SweepMember(
+    shimmy_fractional_member, batched=shimmy_fractional_batch,
+    units={name: unit for name, unit in shimmy.shimmy_member.units.items()
+           if name in (*shimmy.INDICATORS, "t_final")},
+    status_messages=shimmy.shimmy_member.status_messages)

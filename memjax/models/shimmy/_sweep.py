@@ -46,6 +46,7 @@ from ...engine import (
     simulate_batch,
     status_messages,
 )
+from .._member import SweepMember
 from ._indicators import INDICATORS, indicator_signals
 from ._model import ROAD_SUBSTEPS, STROKE_CONSTRAINTS, ZW1, ZW2, integrated_system, strokes
 from ._params import SPRUNG_MASS, ShimmyParams
@@ -278,12 +279,13 @@ def shimmy_member(
     return {name: value[0] for name, value in out.items()}
 
 
-#: The batched form that :func:`memjax.studies.run_sweep` uses for this member function.
-shimmy_member.batched = shimmy_batch
-#: Units of the outputs (the RMS of each indicator has the indicator's unit).
-shimmy_member.units = {"BA": "m/s^2", "SWS_L": "m", "SWS_R": "m", "DTL_L": "kN", "DTL_R": "kN",
-                       "theta1": "rad", "theta2": "rad", "theta3": "rad", "BRAA": "rad/s^2",
-                       "peak_stroke": "m", "liftoff_L": "1 (fraction of samples)",
-                       "liftoff_R": "1 (fraction of samples)", "t_final": "s"}
-#: The message of each status code of a run (the stroke constraints are codes 5 and 6).
-shimmy_member.status_messages = status_messages(STROKE_CONSTRAINTS)
+#: :func:`shimmy_member` as a :class:`~memjax.models.SweepMember`: its batched form
+#: (:func:`shimmy_batch`), the units of its outputs (the RMS of each indicator has the
+#: indicator's unit) and the message of each status code (the stroke constraints are 5 and 6).
+shimmy_member = SweepMember(
+    shimmy_member, batched=shimmy_batch,
+    units={"BA": "m/s^2", "SWS_L": "m", "SWS_R": "m", "DTL_L": "kN", "DTL_R": "kN",
+           "theta1": "rad", "theta2": "rad", "theta3": "rad", "BRAA": "rad/s^2",
+           "peak_stroke": "m", "liftoff_L": "1 (fraction of samples)",
+           "liftoff_R": "1 (fraction of samples)", "t_final": "s"},
+    status_messages=status_messages(STROKE_CONSTRAINTS))
