@@ -445,6 +445,9 @@ def sweep(args) -> int:
     except UsageError as exc:
         raise UsageError(f"{args.scenario}: {exc}") from None
     shard = args.shard if args.shard is not None else scenario.shard
+    if args.overwrite and shard is not None:
+        raise UsageError("--overwrite: not with a shard (it would discard the chunks of the "
+                         "other tasks); run it once without a shard, or name a new store")
     axes = {name: np.asarray(values, dtype=np.int64 if name in ("seed", "road_class")
                              else np.float64) for name, values in scenario.axes.items()}
     fn = functools.partial(shimmy_member, duration=scenario.duration, base=scenario.base)

@@ -240,7 +240,27 @@ def test_store_of_another_sweep_is_refused_and_kept(tmp_path, memjax_cli):
     assert (store / "chunk_000000.npz").read_bytes() == b"a finished chunk of that sweep"
 
 
+@pytest.mark.bad_input
+@pytest.mark.parametrize("shard", [["--shard", "0/2"], []], ids=["option", "file"])
+def test_overwrite_with_a_shard_is_refused(shard, tmp_path, monkeypatch, capsys):
+    """--overwrite would discard the other tasks' chunks: refused with a shard from the
+    command line or from the file, before anything is created."""
+    from memjax.cli import main
+
+    text = VALID if shard else _replace("csv = ", "shard = [0, 2]\ncsv = ")
+    before = _workspace(tmp_path, text)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MEMJAX_CACHE_DIR", "off")
+    assert main(["sweep", "bad.toml", "--overwrite", *shard]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert lines == ["memjax sweep: error: --overwrite: not with a shard (it would discard the "
+                     "chunks of the other tasks); run it once without a shard, or name a new "
+                     "store"], lines
+    assert _tree(tmp_path) == before
+
+
 @pytest.mark.slow
+@pytest.mark.fault
 def test_changed_scenario_on_an_existing_store_is_refused(tmp_path, memjax_cli):
     """A store filled with duration 0.5 answers neither duration 1.0 nor another [params]
     value: one line naming the key, exit 2, the store untouched; --overwrite starts over,
