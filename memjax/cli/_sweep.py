@@ -295,7 +295,7 @@ def _store(value, default: str) -> Path:
         raise UsageError(f"store: {str(path)!r} is an existing file, not a folder; give a "
                          "folder for the sweep's chunks")
     if path.is_dir() and not (path / ChunkStore.MANIFEST).exists():
-        others = sorted(p.name for p in path.iterdir() if p.name not in (ChunkStore.LOCK,)
+        others = sorted(p.name for p in path.iterdir() if p.name not in (ChunkStore.LOCK, ChunkStore.MANIFEST)
                         and not (p.name.startswith(".") and p.name.endswith(".tmp")))
         if others:
             raise UsageError(f"store: {str(path)!r} is a folder of other files (e.g. "

@@ -167,7 +167,8 @@ class ChunkStore:
         if self.directory.exists() and not self.directory.is_dir():
             raise ValueError(f"store: {str(self.directory)!r} exists and is not a folder")
         if self.directory.is_dir() and not (self.directory / MANIFEST).exists():
-            others = [p.name for p in self.directory.iterdir() if p.name != LOCK
+            # (A manifest that another process created meanwhile makes it a store after all.)
+            others = [p.name for p in self.directory.iterdir() if p.name not in (LOCK, MANIFEST)
                       and not (p.name.startswith(".") and p.name.endswith(".tmp"))]
             if others:
                 raise ValueError(
