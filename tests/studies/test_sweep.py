@@ -177,6 +177,7 @@ RESUME_CASES = [{"D": D, "P_h": 0.014, "r_h": 0.006, "mass": 10.0, "k": k, "c": 
                 for D in (0.045, 0.05) for k in (900.0, 1100.0) for v0 in (0.08, 0.12)]
 
 
+@pytest.mark.fault
 def test_resume_after_sigkill(tmp_path):
     store = tmp_path / "store"
     env = {**os.environ, "PYTHONPATH": os.path.dirname(__file__)}
