@@ -58,10 +58,11 @@ GRID_MAX = {"load": 1.0, "m_b": 1e4, "speed": 100.0, "gq": 1.0, "seed": 2**31 - 
 MAX_DURATION = 3600.0
 #: Largest chunk: members per compiled call; memory also bounds it.
 MAX_CHUNK_SIZE = 100_000
-#: Estimated bytes per member and road sample of a chunk: the road's noise, profile and
-#: slope of both tracks (six float64 arrays) with as many again for the generator's and the
-#: interpolation's intermediates, rounded up to 16 float64 values.
-BYTES_PER_ROAD_SAMPLE = 128
+#: Estimated bytes per member and road sample of a chunk: an upper bound, with margin, of the
+#: growth of a chunk's peak memory with its horizon (the road's noise, profile and slopes of
+#: both tracks, and the generator's and solver's intermediates), measured by
+#: benchmarks/sweep_road_memory.py (docs/performance.md).
+BYTES_PER_ROAD_SAMPLE = 256
 #: Estimated bytes per member of the assembled results: the outputs and parameters (about 25
 #: float64 values) held as chunks, concatenated, as a Dataset and as a CSV row.
 BYTES_PER_MEMBER = 1024
