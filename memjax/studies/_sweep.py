@@ -325,6 +325,8 @@ def _verified(chunk_store, i, index):
 
 def _run(fn, spec, chunk, chunk_store, results, indices, members, sharding, rank, n_owners,
          n_processes, shard, progress, on_chunk, n_dev):
+    """The body of :func:`run_sweep` once its inputs are checked and its store is open (and
+    locked): verify the stored chunks, compute this caller's missing ones, assemble."""
     n, n_chunks = spec.size, len(results)
     if chunk_store is not None:
         for i in chunk_store.finished(n_chunks):  # every stored chunk verified before use
