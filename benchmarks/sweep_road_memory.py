@@ -1,6 +1,5 @@
 """Peak memory of a shimmy sweep chunk against its horizon: the bytes per member and road
-sample that ``memjax sweep``'s memory estimate (``memjax.cli._sweep.BYTES_PER_ROAD_SAMPLE``)
-must bound.
+sample that ``memjax sweep``'s memory estimate (256 bytes, ``--estimate``) must bound.
 
 Runs ``run_sweep(partial(shimmy_member, duration=T), Grid(seed=0..B-1), chunk_size=B)`` for two
 horizons, each in a fresh Python process, reads the peak resident set size
@@ -38,6 +37,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--batch", type=int, default=8)
     parser.add_argument("--durations", type=float, nargs=2, default=(2.0, 60.0))
+    parser.add_argument("--estimate", type=float, default=256.0,
+                        help="the bytes per member and road sample that memjax sweep's memory "
+                        "estimate assumes (exit 1 if the measured growth exceeds it)")
     args = parser.parse_args()
     runs = []
     for duration in args.durations:
@@ -48,16 +50,14 @@ def main() -> int:
     samples = [round(r["duration_s"] / 1e-3) + 1 for r in runs]
     growth = (runs[1]["peak_rss_bytes"] - runs[0]["peak_rss_bytes"]) / (
         args.batch * (samples[1] - samples[0]))
-    from memjax.cli._sweep import BYTES_PER_ROAD_SAMPLE
-
     result = {"machine": platform.processor() or platform.machine(), "batch": args.batch,
               "runs": runs, "bytes_per_member_and_road_sample": growth,
-              "estimate_bytes_per_member_and_road_sample": BYTES_PER_ROAD_SAMPLE,
-              "estimate_over_measured": BYTES_PER_ROAD_SAMPLE / growth}
+              "estimate_bytes_per_member_and_road_sample": args.estimate,
+              "estimate_over_measured": args.estimate / growth}
     path = Path(__file__).with_suffix(".json")
     path.write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))
-    return 0 if growth <= BYTES_PER_ROAD_SAMPLE else 1
+    return 0 if growth <= args.estimate else 1
 
 
 if __name__ == "__main__":
