@@ -23,6 +23,7 @@ from . import _lockstep
 from ._custom_types import Args, Array, Float, PyTree, Scalar
 from ._elementwise import elementwise_batch
 from ._failures import failure_conditions, failures_at, first_failure_code
+from ._jax_compat import in_reverse_mode
 from ._problem import check_problem
 from ._reduction import AbstractReduction
 from ._slots import save_slots
@@ -64,23 +65,6 @@ def _member_functions(system, formulation, save_fn, with_accelerations):
         return save_state(t, state, args), inside
 
     return rhs_failed, failures, save, save_state, from_ode
-
-
-def _in_reverse_mode(tree) -> bool:
-    """Whether a leaf of `tree` carries the tracer of JAX's reverse mode (``jax.grad`` and
-    ``jax.vjp`` linearize their function; forward mode has its own tracer), looking through
-    other transformations' tracers (``vmap``). JAX has no public query for this, so the
-    tracer's class name is read; an unknown tracer counts as not reverse mode, which only
-    chooses the slower-compiling but correct unrolled stages."""
-    for leaf in jax.tree_util.tree_leaves(tree):
-        seen = 0
-        while isinstance(leaf, jax.core.Tracer) and seen < 32:
-            if type(leaf).__name__ == "LinearizeTracer":
-                return True
-            # A batching tracer holds the value it maps over; a jit tracer holds nothing.
-            leaf = getattr(leaf, "val", None)
-            seen += 1
-    return False
 
 
 def _first_member(tree):
@@ -282,7 +266,7 @@ def simulate_batch(
         raise ValueError(f"reduction must be a memjax.AbstractReduction (e.g. memjax.Extrema()) "
                          f"or None, got {type(reduction).__name__}")
     if unroll is None:
-        unroll = not _in_reverse_mode((state0, args))
+        unroll = not in_reverse_mode((state0, args))
     slots = save_slots(t0_f, t1_f, ts_np, steps)
     return _simulate_batch(system, state0, args, t0, t1, ts_np, slots, steps=steps, solver=solver,
                            formulation=formulation, save_fn=save_fn,

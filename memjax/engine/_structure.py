@@ -158,17 +158,3 @@ def structured_substitute(structure: MassStructure, chol, rhs):
         y[i] = (z[i] - sum((chol[k][i] * y[k] for k in range(i + 1, n) if fill[k][i]), 0.0)
                 ) / chol[i][i]
     return jnp.stack(y)
-
-
-def structured_cholesky_solve(structure: MassStructure, mass, rhs, pivot_tol):
-    """Solve ``M y = rhs`` by an unrolled Cholesky that skips structural zeros.
-
-    **Returns:** ``(y, ok)``; ``ok`` is ``False`` if a pivot is not positive relative to
-    ``pivot_tol × max diag M`` (singular or indefinite ``M``), and then ``y = 0`` (for a
-    finite ``M``: the right-hand side is zeroed and a failed pivot replaced by 1).
-    """
-    chol, ok = structured_cholesky(structure, mass, pivot_tol)
-    # A failed factorisation gives y = 0: the right-hand side is zeroed, not y. A mask on y
-    # made every fused kernel that reads y recompute the pivot checks behind `ok` (XLA
-    # copies cheap producers into their readers).
-    return structured_substitute(structure, chol, jnp.where(ok, rhs, 0.0)), ok

@@ -14,7 +14,6 @@ import pytest
 from helpers import fluid_system
 
 import memjax
-import memjax.engine._batch
 import memjax.engine._slots
 from memjax import elementwise_batch, simulate, simulate_batch
 from memjax.elements import FluidMemInerter
@@ -105,22 +104,6 @@ def test_rolled_stages_equal_unrolled_stages(solver):
     for a, b in zip(jax.tree_util.tree_leaves((got[0], got[2], got[3])),
                     jax.tree_util.tree_leaves((ref[0], ref[2], ref[3]))):
         np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-15)
-
-
-def test_reverse_mode_is_detected_from_the_inputs():
-    """simulate_batch's default (unroll=None) rolls the stages under jax.grad / jax.vjp only."""
-    seen = []
-
-    def f(x):
-        seen.append(memjax.engine._batch._in_reverse_mode(x))
-        return jnp.sum(x**2)
-
-    x = jnp.ones(3)
-    jax.grad(f)(x)
-    jax.jit(jax.grad(lambda y: jnp.sum(jax.vmap(f)(y))))(x)
-    jax.jacfwd(f)(x)
-    jax.vmap(f)(x)
-    assert seen == [True, True, False, False]
 
 
 # -- simulate_batch against jax.vmap(simulate) ------------------------------------------------

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from memjax import IntegratedLagrangian
-from memjax.engine._structure import MassStructure, structured_cholesky_solve
+from memjax.engine._masssolve import mass_solver
+from memjax.engine._structure import MassStructure
 
 
 def chain_lagrangian(t, zeta, zeta_dot, args):
@@ -56,12 +57,12 @@ def test_structured_cholesky_against_numpy(seed):
     a = rng.normal(size=(n, n)) * p
     m = a @ a.T * 0 + np.where(p, a + a.T, 0.0) + n * 4 * np.eye(n)  # symmetric, dominant
     b = rng.normal(size=n)
-    y, ok = structured_cholesky_solve(s, jnp.asarray(m), jnp.asarray(b), 1e-12)
+    solve = mass_solver(s, 1e-12)  # the structured solve the systems use
+    y, ok = solve(jnp.asarray(m), jnp.asarray(b))
     assert bool(ok)
     np.testing.assert_allclose(y, np.linalg.solve(m, b), rtol=1e-12)
     # an indefinite matrix of the same pattern is flagged, and the solution is zero, not NaN
-    y, ok = structured_cholesky_solve(s, jnp.asarray(m - 10 * n * np.eye(n)), jnp.asarray(b),
-                                      1e-12)
+    y, ok = solve(jnp.asarray(m - 10 * n * np.eye(n)), jnp.asarray(b))
     assert not bool(ok)
     assert np.all(np.asarray(y) == 0.0)
 

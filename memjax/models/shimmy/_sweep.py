@@ -56,8 +56,6 @@ from ._tire import vertical_loads
 #: The member parameters :func:`shimmy_member` understands (one of each pair at most), with
 #: the geometry fields of the fluid mem-inerter (Table 1 by default).
 PARAMETERS = ("load", "m_b", "speed", "road_class", "gq", "seed") + FluidMemInerter.GEOMETRY
-#: Outputs of :func:`shimmy_member`, besides the RMS of every indicator of :data:`INDICATORS`.
-EXTRA_OUTPUTS = ("peak_stroke", "liftoff_L", "liftoff_R", "t_final", "status")
 
 
 def _one_of(member, a, b, default):
