@@ -13,7 +13,7 @@ process or a public function, measured in one run of this script, one after the 
   ``sweep_over_batch`` that throughput against ``memjax.models.shimmy.shimmy_batch`` (one
   ``memjax.simulate_batch`` per chunk) on the same members in the same process.
 - ``default_layout_ratio``: warm sweep throughput of a fresh process with no ``XLA_FLAGS``
-  against one with the benchmark layout of ``benchmarks/run.py`` set explicitly; and, for
+  against one with the same layout written into ``XLA_FLAGS`` by hand; and, for
   reference, against one with memjax's layout switched off (``MEMJAX_CPU_LAYOUT=off``: one
   XLA CPU device).
 - ``reproduce_wall_s``, ``reproduce_warm_wall_s``: ``memjax reproduce`` as a process, with an

@@ -4,9 +4,11 @@
 Every user mistake ends with one line naming the parameter and what it must be, and exit
 code 2, before anything is computed; nothing is shown as a Python traceback.
 
-Before JAX starts its backend, :func:`main` gives it one CPU device per core and switches on
-its persistent compilation cache (:data:`EPILOG`, docs/command_line.md). Only the command
-does this: ``import memjax`` changes neither.
+The CPU layout (one single-threaded XLA CPU device per core) is set by ``import memjax``
+itself (``memjax._devices``), for the command and for every other user alike; before JAX
+starts its backend, :func:`main` also switches on JAX's persistent compilation cache
+(:data:`EPILOG`, docs/command_line.md). Only the command does the latter: ``import memjax``
+leaves the cache as it is.
 """
 
 from __future__ import annotations
