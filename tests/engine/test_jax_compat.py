@@ -168,3 +168,76 @@ def test_in_reverse_mode():
     jax.jit(f)(x)
     f(x)
     assert seen == [True, True, True, False, False, False, False]
+
+
+def test_jaxpr_structure_the_interpreter_walks():
+    """The fields memjax's element-wise interpreter reads of a jaxpr and its equations: a
+    hand-written walk that binds each equation's primitive reproduces the function."""
+    def fn(x, y):
+        return jnp.sin(x) * y + 1.0
+
+    closed = jax.make_jaxpr(fn)(0.3, 2.0)
+    jaxpr = closed.jaxpr
+    env = dict(zip(jaxpr.constvars, closed.consts))
+    env.update(zip(jaxpr.invars, (0.3, 2.0)))
+
+    def read(v):
+        return compat.literal_value(v) if compat.is_literal(v) else env[v]
+
+    for eqn in jaxpr.eqns:
+        assert [v.aval.shape for v in eqn.invars] == [()] * len(eqn.invars)
+        out = eqn.primitive.bind(*[read(v) for v in eqn.invars], **eqn.params)
+        outs = out if eqn.primitive.multiple_results else [out]
+        env.update(zip(eqn.outvars, outs))
+    np.testing.assert_allclose(read(jaxpr.outvars[0]), fn(0.3, 2.0), rtol=1e-12)
+
+
+def _primitive_names(jaxpr):
+    names = set()
+    for eqn in jaxpr.eqns:
+        names.add(eqn.primitive.name)
+        sub = compat.sub_jaxpr(eqn)
+        if sub is not None:
+            names |= _primitive_names(sub[0])
+        if eqn.primitive.name == "cond":
+            for i in range(len(eqn.params["branches"])):
+                names |= _primitive_names(compat.cond_branch(eqn, i)[0])
+    return names
+
+
+def test_element_wise_rules_name_the_primitives_jax_writes():
+    """The primitives JAX writes for a function of the kinds memjax's models use (indexing
+    and its transpose, products, reductions, a custom_jvp rule, jit, cond, platform
+    dispatch) have element-wise rules, but for the known fallbacks: a primitive renamed by a
+    jax release would fall back to jax.vmap silently (correct, but slow), and fails here by
+    name instead."""
+    from memjax.engine._elementwise import _RULES
+
+    @jax.custom_jvp
+    def soft(x):
+        return jnp.log1p(jnp.exp(x))
+
+    soft.defjvp(lambda p, t: (soft(p[0]), t[0] * jax.nn.sigmoid(p[0])))
+
+    def member(x, m):
+        y = jnp.concatenate([x[1:], x[:1]]).reshape(2, 2).T.reshape(-1)
+        z = m @ x + jnp.sum(y**2) + jnp.max(x) * jnp.where(x > 0, x, -x)
+        z = z.at[jnp.array([0, 2])].add(jnp.pad(x[:2], (0, 0)))
+        z = jax.jit(lambda u: soft(u) * 2)(z)
+        z = lax.cond(True, lambda u: u + 1.0, lambda u: u - 1.0, z)
+        return lax.platform_dependent(z, cpu=jnp.sin, default=jnp.cos)
+
+    x, m = jnp.arange(1.0, 5.0), jnp.eye(4)
+    names = _primitive_names(jax.make_jaxpr(member)(x, m).jaxpr)
+    names |= _primitive_names(jax.make_jaxpr(jax.grad(lambda x: jnp.sum(member(x, m))))(x).jaxpr)
+    # The names the rules are registered under are the names jax writes.
+    written = {"jit", "custom_jvp_call", "cond", "platform_index", "dot_general", "gather",
+               "scatter-add", "concatenate", "pad", "transpose", "reshape", "reduce_sum",
+               "reduce_max", "select_n", "broadcast_in_dim", "slice"}
+    assert written <= names, f"jax no longer writes {sorted(written - names)}"
+    assert written <= set(_RULES)
+    # Primitives jax writes here that have no rule and take the jax.vmap fallback (the
+    # transpose of concatenate, and the zero cotangents of the untaken platform branch).
+    fallback = {"split", "empty2"}
+    unknown = names - set(_RULES) - fallback
+    assert not unknown, f"primitives without an element-wise rule: {sorted(unknown)}"
