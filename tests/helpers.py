@@ -25,4 +25,4 @@ def fluid_system() -> memjax.IntegratedLagrangian:
 
     return memjax.IntegratedLagrangian(
         lbar, 1, dissipation=dbar,
-        constraints={"stroke x < w/2": lambda t, s, device: device.stroke_margin(s.x[0])})
+        constraints={"stroke |x| < w/2": lambda t, s, device: device.stroke_margin(s.x[0])})

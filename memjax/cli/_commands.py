@@ -17,10 +17,19 @@ def reproduce(args) -> int:
     p4, p5 = summary["paper_table4_error_range"], summary["paper_table5_error_range"]
     print(f"memjax reproduce: done in {summary['elapsed_s']['total']:.0f} s; files in "
           f"{args.out}:\n{_files(args.out, summary['files'] + ['summary.json'])}")
-    print(f"classical vs integrated, relative error range: Table 4 (pulse, PTP) "
-          f"{lo4:.2%}-{hi4:.2%} (paper {p4[0]:.2%}-{p4[1]:.2%}); Table 5 (random, RMS) "
-          f"{lo5:.2%}-{hi5:.2%} (paper {p5[0]:.2%}-{p5[1]:.2%})")
+    print(f"classical vs integrated, relative error range over the cases that ran to the "
+          f"end: Table 4 (pulse, PTP) {_range(lo4, hi4)} (paper {p4[0]:.2%}-{p4[1]:.2%}); "
+          f"Table 5 (random, RMS) {_range(lo5, hi5)} (paper {p5[0]:.2%}-{p5[1]:.2%})")
+    for table in ("4", "5"):
+        for case, stop in summary.get(f"table{table}_stopped", {}).items():
+            runs = "; ".join(f"{m}: {msg}" for m, msg in stop["runs"].items())
+            print(f"  Table {table} case {case}: stopped at t = {stop['t_stop']:.3f} s ({runs});"
+                  f" its values cover [0, {stop['window_end']:.3f}] s only (table{table}.md)")
     return 0
+
+
+def _range(lo, hi) -> str:
+    return "none ran to the end" if lo is None else f"{lo:.2%}-{hi:.2%}"
 
 
 def calibrate(args) -> int:

@@ -5,6 +5,8 @@ from ._caputo import caputo_l1 as caputo_l1
 from ._caputo import graded_mesh as graded_mesh
 from ._caputo import kernel_relaxation as kernel_relaxation
 from ._caputo import l1_relaxation as l1_relaxation
+from ._domain import AbstractDomain as AbstractDomain
+from ._domain import check_domain as check_domain
 from ._fast_l1 import caputo_l1_fast as caputo_l1_fast
 from ._fast_l1 import l1_fast_relaxation as l1_fast_relaxation
 from ._fractional import AbstractFractionalElement as AbstractFractionalElement

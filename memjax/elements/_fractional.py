@@ -35,13 +35,17 @@ import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
 from ._caputo import MAX_RATE, MIN_RATE, SPACING, CaputoKernel
+from ._domain import AbstractDomain
 from ._memdamper import AbstractMemDamper
 from ._memspring import AbstractMemSpring
 
 
-class AbstractFractionalElement(eqx.Module):
+class AbstractFractionalElement(AbstractDomain):
     """What the fractional mem-damper and mem-spring share: ``p = p̂(y)``, ``y = I^(1−α) u``,
     the history of ``u`` carried by the states of :attr:`kernel`.
+
+    Its `domain` is that of the integer-order law p̂, on the fractional argument y (the law is
+    the same function of a different argument); `domain_margin(y)` the distance to it.
 
     Subclasses give the kernel and the integer-order constitutive relation
     (:meth:`momentum_of`, :meth:`incremental_of`). All methods act elementwise; the states
@@ -164,6 +168,11 @@ class FractionalMemDamper(AbstractFractionalElement):
         self.kernel = CaputoKernel(alpha, min_rate=min_rate, max_rate=max_rate,
                                    spacing=spacing)
 
+    @property
+    def domain(self):
+        """The domain of the integer-order mem-damper's p̂, on y = ᶜD^α ζ."""
+        return self.damper.domain
+
     def momentum_of(self, y: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
         """``p̂(y)`` of the integer-order mem-damper."""
         return self.damper.momentum(y)
@@ -217,6 +226,11 @@ class FractionalMemSpring(AbstractFractionalElement):
         self.spring = spring
         self.kernel = CaputoKernel(alpha, min_rate=min_rate, max_rate=max_rate,
                                    spacing=spacing)
+
+    @property
+    def domain(self):
+        """The domain of the integer-order mem-spring's p̂, on y = I^(1−α) ζ."""
+        return self.spring.domain
 
     def momentum_of(self, y: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
         """``p̂(y)`` of the integer-order mem-spring."""

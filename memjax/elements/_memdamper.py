@@ -12,9 +12,10 @@ from jaxtyping import Array, ArrayLike, Float
 
 from ..engine import as_float_array, as_float_arrays, check_positive
 from ._common import integrate_from_zero, newton_inverse
+from ._domain import AbstractDomain
 
 
-class AbstractMemDamper(eqx.Module):
+class AbstractMemDamper(AbstractDomain):
     """A displacement-controlled mem-damper: a two-terminal element defined by a constitutive
     relation p = p̂(x) between the momentum p = ∫ f dt and the relative displacement x of its
     terminals (paper Section 2). Differentiating in time gives f = C_M(x) v with the incremental
@@ -26,6 +27,9 @@ class AbstractMemDamper(eqx.Module):
     (16-point Gauss-Legendre quadrature) and :func:`generic_damper_displacement` (a 20-step
     Newton inverse; see memjax/elements/_common.py). `force` and `co_dissipation` follow from
     those. All methods act elementwise on arrays.
+
+    Its `domain` (:class:`~memjax.elements.AbstractDomain`) is the interval of x where p̂ holds
+    (unbounded unless a subclass says otherwise), `domain_margin` the two-sided distance to it.
     """
 
     @abc.abstractmethod

@@ -14,9 +14,10 @@ from jaxtyping import Array, ArrayLike, Float
 
 from ..engine import as_float_array, as_float_arrays, check_finite, check_positive, is_concrete
 from ._common import integrate_from_zero, newton_inverse
+from ._domain import AbstractDomain, check_domain
 
 
-class AbstractMemInerter(eqx.Module):
+class AbstractMemInerter(AbstractDomain):
     """A displacement-controlled mem-inerter: a two-terminal element defined by a constitutive
     relation δ = δ̂(x) between the integrated momentum δ = ∫ p dt and the relative displacement
     x of its terminals (paper eqs 3-4). Its momentum is p = B_M(x) v (eq 4) and its force is
@@ -30,6 +31,10 @@ class AbstractMemInerter(eqx.Module):
     `force`, `energy` and `classical_co_energy` follow from those.
 
     All methods act elementwise on arrays, so one element can serve a batch of strokes.
+
+    Its `domain` (:class:`~memjax.elements.AbstractDomain`) is the interval of x where δ̂ holds
+    (unbounded unless a subclass says otherwise, as :class:`FluidMemInerter` does),
+    `domain_margin` the two-sided distance to it.
     """
 
     @abc.abstractmethod
@@ -272,27 +277,47 @@ class PolynomialMemInerter(AbstractMemInerter):
         return generic_inerter_displacement(self, delta)
 
 
+def _optional_array(value):
+    return None if value is None else as_float_array(value)
+
+
 class FluidMemInerter(AbstractMemInerter):
     """The displacement-dependent fluid mem-inerter of paper Section 6.1 (Figure 5): a piston
     of width w pushes fluid through a helical channel whose engaged length l(x) shrinks with
     the stroke x, so δ̂(x) = (b0/2)(w − x) x (eq 52) and B(x) = ρ l(x) A1²/A2 = (b0/2)(w − 2x)
     (eq 53), with A1, A2, l(x), b0 from eqs 54-57. Defaults are the prototype of Table 1.
 
-    B(x) > 0 only for x < w/2 (`max_stroke`); at x >= w/2 the channel is used up and the model
-    is not physical. `stroke_margin(x)` = w/2 − x is positive exactly while B > 0, for the
-    simulator to monitor.
+    **Domain.** Eq 56 gives the engaged channel length l(x) = √(P_h² + (πD)²)/P_h · (w/2 − x):
+    zero at x = w/2 (the channel is used up, B = 0) and the whole channel, of length
+    √(P_h² + (πD)²)/P_h · w, at x = −w/2 (the piston has the full channel on it). Outside
+    −w/2 < x < w/2 the model describes a negative channel, or more channel than the device has,
+    so the constitutive relation holds only there: ``domain = (−w/2, w/2)`` by default, and
+    `stroke_margin(x)` (= `domain_margin(x)`) is the two-sided distance min(x + w/2, w/2 − x),
+    positive exactly inside. A device whose end stops sit inside that interval sets `x_lower`
+    and/or `x_upper`.
+
+    **Geometry.** The channel (diameter 2 r_h) must fit in the annulus between rod and piston
+    wall, 2 r_h < (D − d)/2, and between two turns of the helix, 2 r_h < P_h, and the rod must
+    be thinner than the piston, 0 < d < D: :meth:`geometry_slacks` gives the three slacks.
 
     All fields are differentiable array leaves, so `jax.grad` with respect to the geometry
-    works. Construction validates concrete values (skipped for tracers).
+    works. Construction validates concrete values (the positive sizes, the geometry slacks and
+    the domain; skipped for tracers, so a traced sweep or sizing may evaluate infeasible
+    points and flags them itself).
 
     **Arguments:**
 
     - `D`: piston diameter [m], > 0. Default 0.05.
     - `d`: piston rod diameter [m], 0 < d < D. Default 0.02.
-    - `r_h`: helical channel radius [m], > 0. Default 0.006.
+    - `r_h`: helical channel radius [m], > 0, with 2 r_h < (D − d)/2 and 2 r_h < P_h.
+      Default 0.006.
     - `P_h`: helix pitch [m], > 0. Default 0.014.
     - `w`: piston width [m], > 0. Default 0.1.
     - `rho`: fluid density [kg/m³], > 0. Default 760.
+    - `x_lower`: lower end of the domain [m], −w/2 <= x_lower < 0. Default ``None``: −w/2,
+      where eq 56 puts the whole channel on the piston (the paper states no end stop).
+    - `x_upper`: upper end of the domain [m], 0 < x_upper <= w/2. Default ``None``: w/2, where
+      the channel is used up and B(x) vanishes (eq 53).
     """
 
     #: The names of the geometry fields, in order (what a sweep or a sizing varies).
@@ -304,18 +329,69 @@ class FluidMemInerter(AbstractMemInerter):
     P_h: Float[Array, "*batch"] = eqx.field(converter=as_float_array, default=0.014)
     w: Float[Array, "*batch"] = eqx.field(converter=as_float_array, default=0.1)
     rho: Float[Array, "*batch"] = eqx.field(converter=as_float_array, default=760.0)
+    x_lower: Float[Array, "*batch"] | None = eqx.field(converter=_optional_array, default=None)
+    x_upper: Float[Array, "*batch"] | None = eqx.field(converter=_optional_array, default=None)
 
     def __check_init__(self):
         owner = "FluidMemInerter"
         for name in ("D", "r_h", "P_h", "w", "rho"):
             check_positive(owner, name, getattr(self, name))
         check_finite(owner, "d", self.d)
-        if is_concrete(self.d, self.D):
+        if is_concrete(self.d, self.D, self.r_h, self.P_h):
             d, D = np.asarray(self.d), np.asarray(self.D)
             if not np.all((d > 0) & (d < D)):
                 raise ValueError(
                     f"{owner}: d must satisfy 0 < d < D (got d={d.tolist()!r}, D={D.tolist()!r})"
                 )
+            r_h, P_h = np.asarray(self.r_h), np.asarray(self.P_h)
+            if not np.all(2 * r_h < (D - d) / 2):
+                raise ValueError(
+                    f"{owner}: r_h must satisfy 2 r_h < (D - d)/2, the channel fits in the "
+                    f"annulus between rod and piston wall (got r_h={r_h.tolist()!r}, "
+                    f"(D - d)/4={((D - d) / 4).tolist()!r})")
+            if not np.all(2 * r_h < P_h):
+                raise ValueError(
+                    f"{owner}: r_h must satisfy 2 r_h < P_h, the channel fits between two "
+                    f"turns of the helix (got r_h={r_h.tolist()!r}, P_h={P_h.tolist()!r})")
+        for name, sign in (("x_lower", -1.0), ("x_upper", 1.0)):
+            end = getattr(self, name)
+            if end is None or not is_concrete(end, self.w):
+                continue
+            e, half = np.asarray(end), 0.5 * np.asarray(self.w)
+            inside = (e < 0) & (e >= -half) if sign < 0 else (e > 0) & (e <= half)
+            if not np.all(inside):
+                allowed = "-w/2 <= x_lower < 0" if sign < 0 else "0 < x_upper <= w/2"
+                raise ValueError(f"{owner}: {name} must satisfy {allowed}, inside the stroke "
+                                 f"eq 56 describes (got {name}={e.tolist()!r}, "
+                                 f"w/2={half.tolist()!r})")
+        check_domain(owner, *self.domain)
+
+    @property
+    def domain(self) -> tuple[Float[Array, "*batch"], Float[Array, "*batch"]]:
+        """``(x_lower, x_upper)``, by default ``(−w/2, w/2)`` [m]: the strokes where the engaged
+        channel length l(x) of eq 56 lies between its full length and zero."""
+        half = 0.5 * self.w
+        lower = -half if self.x_lower is None else self.x_lower
+        upper = half if self.x_upper is None else self.x_upper
+        return lower, upper
+
+    @staticmethod
+    def max_channel_radius(D: ArrayLike, d: ArrayLike, P_h: ArrayLike) -> Array:
+        """min((D − d)/4, P_h/2) [m]: the channel radius r_h must stay below it, so that the
+        channel fits in the annulus (2 r_h < (D − d)/2) and in the pitch (2 r_h < P_h); the
+        upper bound a sizing gives r_h for the other sizes. Elementwise and traceable."""
+        D, d, P_h = as_float_arrays(D, d, P_h)
+        return jnp.minimum((D - d) / 4, P_h / 2)
+
+    def geometry_slacks(self) -> dict[str, Float[Array, "*batch"]]:
+        """Normalised slacks of the geometric feasibility conditions (> 0: satisfied):
+        ``"d<D"``: (D − d)/D; ``"channel_in_annulus"``: ((D − d)/2 − 2 r_h)/((D − d)/2);
+        ``"channel_in_pitch"``: (P_h − 2 r_h)/P_h. Elementwise and traceable (a sizing or grid
+        evaluates them at traced designs)."""
+        annulus = 0.5 * (self.D - self.d)
+        return {"d<D": (self.D - self.d) / self.D,
+                "channel_in_annulus": (annulus - 2 * self.r_h) / annulus,
+                "channel_in_pitch": (self.P_h - 2 * self.r_h) / self.P_h}
 
     @property
     def A1(self) -> Float[Array, "*batch"]:
@@ -341,7 +417,8 @@ class FluidMemInerter(AbstractMemInerter):
         return 0.5 * self.w
 
     def stroke_margin(self, x: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
-        """w/2 − x [m]: positive exactly while the inertance B(x) is positive.
+        """min(x − x_lower, x_upper − x) [m] (by default min(x + w/2, w/2 − x)): positive
+        exactly while x is inside the domain (`domain_margin` with the whole domain).
 
         **Arguments:**
 
@@ -349,9 +426,9 @@ class FluidMemInerter(AbstractMemInerter):
 
         **Returns:**
 
-        The remaining stroke before the model stops being physical.
+        The distance to the nearer end of the domain.
         """
-        return self.max_stroke - as_float_array(x)
+        return self.domain_margin(x)
 
     def channel_length(self, x: Float[ArrayLike, "*shape"]) -> Float[Array, "*shape"]:
         """Engaged helical channel length l(x) = √(P_h² + (π D)²) / P_h · (w/2 − x) [m]

@@ -12,9 +12,10 @@ from jaxtyping import Array, ArrayLike, Float
 
 from ..engine import as_float_array, as_float_arrays, check_nonnegative, check_positive
 from ._common import integrate_from_zero, newton_inverse
+from ._domain import AbstractDomain
 
 
-class AbstractMemSpring(eqx.Module):
+class AbstractMemSpring(AbstractDomain):
     """An absement-controlled mem-spring: a two-terminal element defined by a constitutive
     relation p = p̂(ζ) between the momentum p = ∫ f dt and the absement ζ = ∫ x dt of its
     terminals (paper eqs 5, 7). Differentiating in time gives f = K_M(ζ) x with the incremental
@@ -26,6 +27,9 @@ class AbstractMemSpring(eqx.Module):
     :func:`generic_spring_energy` (16-point Gauss-Legendre quadrature) and
     :func:`generic_absement` (a 20-step Newton inverse; see memjax/elements/_common.py).
     `force` and `co_energy` follow from those. All methods act elementwise on arrays.
+
+    Its `domain` (:class:`~memjax.elements.AbstractDomain`) is the interval of ζ where p̂ holds
+    (unbounded unless a subclass says otherwise), `domain_margin` the two-sided distance to it.
     """
 
     @abc.abstractmethod

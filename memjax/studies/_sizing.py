@@ -11,6 +11,8 @@ named in `free`). Feasibility has two parts:
   the channel (diameter ``2 r_h``) must fit in the annulus between rod and piston wall,
   ``2 r_h < (D − d)/2``, and between two turns of the helix, ``2 r_h < P_h``. The rod must be
   thinner than the piston, ``d < D``, which the bounds guarantee (``d_hi < D_lo`` is checked).
+  The element states these conditions (``FluidMemInerter.geometry_slacks``,
+  ``FluidMemInerter.max_channel_radius``); the sizing and the grid use them from there.
   Every ``u`` maps to a valid device, so any optax transformation can run on ``u`` unchanged.
 - **Stroke margin**, kept by an extreme barrier with step halving, optionally smoothed by a
   logarithmic barrier: the peak stroke over all operating conditions must stay below
@@ -94,8 +96,8 @@ class _Geometry(eqx.Module):
         return FluidMemInerter(**values)
 
     def hi_r_h(self, values):
-        return jnp.minimum(self.hi["r_h"], jnp.minimum((values["D"] - values["d"]) / 4,
-                                                       values["P_h"] / 2))
+        return jnp.minimum(self.hi["r_h"], FluidMemInerter.max_channel_radius(
+            values["D"], values["d"], values["P_h"]))
 
     def inverse(self, device: FluidMemInerter) -> dict:
         values = {name: jnp.asarray(getattr(device, name), float) for name in GEOMETRY}
@@ -112,15 +114,13 @@ def constraint_slacks(device: FluidMemInerter, peak_stroke=None, *, stroke_margi
                       bounds: Mapping[str, tuple[float, float]] | None = None) -> dict:
     """Normalised slacks of every constraint of the sizing problem (> 0: satisfied, 0: active).
 
-    ``stroke``: ``(w/2 − margin − peak) / (w/2)``; ``d<D``: ``(D − d)/D``; ``channel_in_annulus``:
-    ``((D − d)/2 − 2 r_h)/((D − d)/2)``; ``channel_in_pitch``: ``(P_h − 2 r_h)/P_h``; for each
+    ``stroke``: ``(w/2 − margin − peak) / (w/2)``; the geometry slacks of
+    :meth:`FluidMemInerter.geometry_slacks` (``d<D``, ``channel_in_annulus``,
+    ``channel_in_pitch``); for each
     bounded variable ``{name}>=lo`` and ``{name}<=hi``: the distance to the bound over the
     width of the bounds.
     """
-    D, d, r_h, P_h = (float(getattr(device, n)) for n in ("D", "d", "r_h", "P_h"))
-    slacks = {"d<D": (D - d) / D,
-              "channel_in_annulus": ((D - d) / 2 - 2 * r_h) / ((D - d) / 2),
-              "channel_in_pitch": (P_h - 2 * r_h) / P_h}
+    slacks = {name: float(v) for name, v in device.geometry_slacks().items()}
     if peak_stroke is not None:
         half = float(device.max_stroke)
         slacks["stroke"] = (half - stroke_margin - float(peak_stroke)) / half
@@ -185,10 +185,10 @@ def _check_geometry_bounds(device, box):
     (d_lo, d_hi), (D_lo, _), (P_lo, _), (r_lo, _) = map(rng, ("d", "D", "P_h", "r_h"))
     if not d_hi < D_lo:
         raise ValueError(f"the bounds must keep d < D: need d_hi ({d_hi}) < D_lo ({D_lo})")
-    if "r_h" in box and not r_lo < min((D_lo - d_hi) / 4, P_lo / 2):
+    r_max = float(FluidMemInerter.max_channel_radius(D_lo, d_hi, P_lo))
+    if "r_h" in box and not r_lo < r_max:
         raise ValueError(f"r_h's lower bound ({r_lo}) must admit a channel at the smallest "
-                         f"sizes: r_h_lo < min((D_lo - d_hi)/4, P_h_lo/2) = "
-                         f"{min((D_lo - d_hi) / 4, P_lo / 2)}")
+                         f"sizes: r_h_lo < min((D_lo - d_hi)/4, P_h_lo/2) = {r_max}")
 
 
 def _takes_adjoint(objective) -> bool:
@@ -397,8 +397,11 @@ class _GridMember(eqx.Module):
         values = {**self.fixed, **member}
         device = FluidMemInerter(**values)
         j, peak = _split_objective(self.objective(device))
-        D, d, r_h, P_h = (values[n] for n in ("D", "d", "r_h", "P_h"))
-        feasible = (d < D) & (2 * r_h < (D - d) / 2) & (2 * r_h < P_h) & jnp.isfinite(j)
+        # Traced (run_sweep vmaps the members): the device is built without its construction
+        # check, and infeasible grid points are flagged here from its geometry slacks.
+        feasible = jnp.isfinite(j)
+        for slack in device.geometry_slacks().values():
+            feasible &= slack > 0
         out = {"objective": j}
         if peak is not None:
             feasible &= peak < device.max_stroke - self.margin

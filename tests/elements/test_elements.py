@@ -117,8 +117,11 @@ def test_fluid_closed_forms_match_generic_base_class():
 
 
 def test_fluid_stroke_margin_tracks_sign_of_inertance():
+    # Above the lower end of the domain (x > −w/2, where the whole channel is on the piston;
+    # tests/elements/test_domains.py checks that side) the margin is positive exactly while
+    # B(x) > 0.
     m = FluidMemInerter()
-    xs = np.linspace(-0.1, 0.1, 41)
+    xs = np.linspace(-0.04, 0.1, 29)
     xs = xs[np.abs(xs - 0.05) > 1e-9]
     assert float(m.max_stroke) == pytest.approx(TABLE1["w"] / 2, rel=1e-15)
     np.testing.assert_array_equal(np.sign(m.stroke_margin(xs)), np.sign(m.inertance(xs)))

@@ -248,7 +248,7 @@ def test_stroke_limit_gives_failed_status_not_nan():
     ts = jnp.linspace(0.0, 1.0, 101)
     sol = simulate(system, system.initial_state([0.0], [3.0]), FLUID, t1=1.0, ts=ts)
     assert int(sol.status) == memjax.Status.FIRST_CONSTRAINT
-    assert "stroke x < w/2" in sol.message()
+    assert "stroke |x| < w/2" in sol.message()
     assert 0.0 < float(sol.t_final) < 1.0
     reached = np.asarray(sol.valid)
     assert reached.sum() >= 2

@@ -16,11 +16,18 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from memjax.models.shimmy import INDICATORS, TABLE4
+from memjax.models.shimmy import INDICATORS, STROKE_CONSTRAINTS, TABLE4
 from memjax.studies._atomic import write_json, write_text
 from memjax.studies.reproduction import CaseResult
 from memjax.studies.reproduction._calibrate import to_physical, to_unconstrained
-from memjax.studies.reproduction._report import _csv, _load_label, _markdown, _status_note
+from memjax.studies.reproduction._report import (
+    _csv,
+    _error_range,
+    _load_label,
+    _markdown,
+    _status_note,
+    stopped_cases,
+)
 
 
 def fake_case(name="none", status_i=0, t_final=5.0):
@@ -31,7 +38,7 @@ def fake_case(name="none", status_i=0, t_final=5.0):
         error={k: abs(vc[k] - vi[k]) / vi[k] for k in vi},
         status={"integrated": status_i, "classical": 0},
         message={"integrated": "success" if status_i == 0 else
-                 "constraint violated: meminerter stroke left (x < stroke_limit·w/2)",
+                 "constraint violated: " + STROKE_CONSTRAINTS[0],
                  "classical": "success"},
         t_final={"integrated": t_final, "classical": 5.0}, window_end=min(t_final, 5.0) - 0.01,
         liftoff={"integrated": [0.0, 0.1], "classical": [0.0, 0.0]},
@@ -80,6 +87,41 @@ def test_failed_run_is_reported_not_raised():
     assert not r.ok
     md = _markdown("T", {"none": r}, TABLE4, _load_label, "ptp")
     assert note in md
+
+
+def test_reproduction_outputs_mark_stopped_cases_consistently(tmp_path, monkeypatch, capsys):
+    # "none" ran to the end (errors 10 %); "full" stopped at 3.2 s with errors of 250 %, the
+    # kind of number a run outside its domain produced: it must be marked as stopped in the
+    # Markdown, the CSV and the console line, and kept out of the headline range.
+    done = fake_case("none")
+    stopped = fake_case("full", status_i=5, t_final=3.2)
+    stopped = CaseResult(**{**stopped.__dict__, "error": {k: 2.5 for k in INDICATORS}})
+    results = {"none": done, "full": stopped}
+    md = _markdown("T4", results, TABLE4, _load_label, "ptp")
+    section = md.split("### ")[2]
+    assert section.startswith(_load_label("full") + " — stopped at t = 3.200 s")
+    assert "| BA | m/s² | 1 † | 1.1 † | 250.00 % † |" in section
+    assert "†" not in md.split("### ")[1]
+    rows = list(csv.DictReader(io.StringIO(_csv("4", results, TABLE4, _load_label))))
+    assert {(r["case"], r["complete"], r["stopped at [s]"]) for r in rows} == {
+        ("none", "yes", ""), ("full", "no", "3.2")}
+    assert _error_range(results) == pytest.approx([0.1, 0.1])
+    listed = stopped_cases(results)
+    assert set(listed) == {"full"} and listed["full"]["t_stop"] == 3.2
+    # The console's headline takes the same range and names the stopped case.
+    from memjax.cli import _commands
+
+    summary = {"table4_error_range": _error_range(results), "table5_error_range": [None, None],
+               "paper_table4_error_range": [0.0607, 0.2454],
+               "paper_table5_error_range": [0.0517, 0.1723], "table4_stopped": listed,
+               "table5_stopped": {}, "elapsed_s": {"total": 1.0}, "files": []}
+    monkeypatch.setattr("memjax.studies.reproduction.reproduce", lambda **kw: summary)
+    args = type("Args", (), {"out": tmp_path, "quick": True, "no_progress": True})()
+    assert _commands.reproduce(args) == 0
+    printed = capsys.readouterr().out
+    assert "Table 4 (pulse, PTP) 10.00%-10.00%" in printed and "250" not in printed
+    assert "Table 4 case full: stopped at t = 3.200 s" in printed
+    assert "Table 5 (random, RMS) none ran to the end" in printed
 
 
 def test_calibration_parameterisation_bounds_and_inverse():

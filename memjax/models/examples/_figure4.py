@@ -51,7 +51,10 @@ def _dissipation(t, q, q_dot, args):  # eq 48 (D̄ in ζ̇) or the Rayleigh func
     return 0.5 * args["c"] * q_dot[0] ** 2
 
 
-_STROKE = {"mem-inerter stroke x < w/2": lambda t, s, args: args["device"].stroke_margin(s.x[0])}
+#: The stroke constraint: the run stops when the stroke leaves the device's domain on either
+#: side (``FluidMemInerter.domain``, −w/2 < x < w/2 by default: eq 56).
+_STROKE = {"mem-inerter stroke inside its domain (-w/2 < x < w/2 by default)":
+           lambda t, s, args: args["device"].domain_margin(s.x[0])}
 
 #: The Figure 4 system by the integrated Lagrangian method (eqs 43, 48).
 FIGURE4 = IntegratedLagrangian(_lbar, 1, dissipation=_dissipation, constraints=_STROKE)
@@ -86,7 +89,7 @@ def figure4_response(device: FluidMemInerter, mass, k, c, v0, adjoint=None, *,
 
     ``{"ptp_x", "rms_acc", "peak_stroke", "t_final", "status"}``: peak-to-peak stroke [m], RMS
     mass acceleration [m/s²], largest stroke reached [m], end time of the run [s] and the run's
-    status (0 ok; the stroke constraint x < w/2 stops a run with a non-zero status). Only the
+    status (0 ok; the stroke constraint −w/2 < x < w/2 stops a run with a non-zero status). Only the
     save times in the run's valid window count.
     """
     args = figure4_args(device, mass, k, c)

@@ -34,7 +34,8 @@ def figure4_fractional_system(n_states: int) -> memjax.IntegratedLagrangian:
     auxiliary states (``damper.n_states``): L̄ of eq 43 (the same function as
     :data:`memjax.models.examples.FIGURE4`), no D̄, the damper's causal left-Caputo force as
     generalised force Q (eq 58), its kernel states as auxiliary states, the stroke constraint
-    x < w/2.
+    of the mem-inerter's domain on both sides (−w/2 < x < w/2 by default). The linear
+    fractional damper's law holds everywhere (its domain is unbounded), so it adds none.
     ``args = {"device", "mass", "k", "damper"}``; one object (and one compiled program) per
     `n_states`.
     """

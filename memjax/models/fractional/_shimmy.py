@@ -190,7 +190,8 @@ def shimmy_fractional_member(
     - `duration`, `road_dt`, `save_dt`, `substeps`: horizon, road grid, indicator sampling [s],
       equal solver steps per road interval.
     - `base`: :class:`~memjax.models.shimmy.ShimmyParams` for everything else.
-    - `stroke_limit`: stop when a mem-inerter stroke reaches ``stroke_limit·w/2``.
+    - `stroke_limit`: stop when a mem-inerter stroke leaves ``stroke_limit`` × its domain
+      (``|x| < stroke_limit·w/2`` by default).
     - `min_rate`, `max_rate`, `spacing`: the dampers' rate grid (default `max_rate`: two over
       the step, the largest rate the explicit steps integrate stably with margin).
 

@@ -15,6 +15,7 @@ from ._indicators import compare as compare
 from ._indicators import indicator_signals as indicator_signals
 from ._indicators import indicator_values as indicator_values
 from ._indicators import liftoff_fraction as liftoff_fraction
+from ._indicators import lowest_stroke as lowest_stroke
 from ._indicators import peak_stroke as peak_stroke
 from ._indicators import relative_error as relative_error
 from ._indicators import time_series as time_series

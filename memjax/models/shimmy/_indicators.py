@@ -144,7 +144,17 @@ def liftoff_fraction(sol: Solution, params, road, window=None):
 
 def peak_stroke(sol: Solution, params, window=None):
     """Largest mem-inerter stroke ``x_i = r z_wi − z_si`` of each side over the window [m],
-    ``(left, right)``; the run stops when it reaches the usable limit ``w/2``."""
+    ``(left, right)``; the run stops when it reaches the upper end of the usable domain
+    (``stroke_limit·w/2`` by default)."""
     x = strokes(params, sol.state.x)
     mask = _mask(sol, window)[:, None]
     return jnp.max(jnp.where(mask, x, -jnp.inf), axis=0)
+
+
+def lowest_stroke(sol: Solution, params, window=None):
+    """Lowest mem-inerter stroke of each side over the window [m], ``(left, right)``; the run
+    stops when it reaches the lower end of the usable domain (``−stroke_limit·w/2`` by
+    default, where eq 56 puts the whole channel on the piston)."""
+    x = strokes(params, sol.state.x)
+    mask = _mask(sol, window)[:, None]
+    return jnp.min(jnp.where(mask, x, jnp.inf), axis=0)

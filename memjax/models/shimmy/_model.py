@@ -37,9 +37,11 @@ from ._tire import vertical_loads
 #: Names of the nine coordinates, in order.
 COORDINATES = ("theta1", "theta2", "theta3", "z_b", "z_w1", "z_w2", "z_s1", "z_s2", "theta_r")
 TH1, TH2, TH3, ZB, ZW1, ZW2, ZS1, ZS2, THR = range(9)
-#: Names of the constraints (stop the run when the usable mem-inerter stroke is used up).
-STROKE_CONSTRAINTS = ("meminerter stroke left (x < stroke_limit·w/2)",
-                      "meminerter stroke right (x < stroke_limit·w/2)")
+#: Names of the constraints: stop the run when a mem-inerter stroke leaves the usable part of
+#: its device's domain on either side (``stroke_limit`` × ``FluidMemInerter.domain``, by
+#: default −w/2 < x < w/2: eq 56), one status code per side.
+STROKE_CONSTRAINTS = ("meminerter stroke left (x inside stroke_limit·domain, default |x| < w/2)",
+                      "meminerter stroke right (x inside stroke_limit·domain, default |x| < w/2)")
 
 
 def strokes(params: ShimmyParams, x):
@@ -163,9 +165,9 @@ def _slip_rates(t, state: State, args):
 def _stroke_margin(side):
     def margin(t, state: State, args):
         p, _ = args
-        # stroke_limit·w/2 − x: with the default stroke_limit = 1 the device's own margin.
-        return (p.meminerter.stroke_margin(strokes(p, state.x)[side])
-                - (1.0 - p.stroke_limit) * p.meminerter.max_stroke)
+        # min(x − s·x_lower, s·x_upper − x), s = stroke_limit: both ends of the domain,
+        # shrunk about the rest state; with the default s = 1 the device's own domain.
+        return p.meminerter.domain_margin(strokes(p, state.x)[side], p.stroke_limit)
 
     return margin
 
@@ -180,9 +182,11 @@ def integrated_system() -> IntegratedLagrangian:
 
     ``L̄ = T̄* − V̄`` of eqs 63-64, ``D̄`` of eq 65, ``Q`` of eq 66 (tire forces from the slip
     angles through the Magic Formula), slip-angle rates eq 78, and one constraint per side that
-    stops the run when the usable stroke of the mem-inerter is used up
-    (``x_i < stroke_limit·w/2``; with the default ``ShimmyParams.stroke_limit = 1`` where its
-    inertance B(x) = (b0/2)(w − 2x) vanishes and the node mass matrix becomes singular).
+    stops the run when the stroke of that side's mem-inerter leaves the usable part of its
+    domain on either side (``−stroke_limit·w/2 < x_i < stroke_limit·w/2`` for the default
+    domain; with the default ``ShimmyParams.stroke_limit = 1`` the ends of eq 56: at w/2 the
+    inertance B(x) = (b0/2)(w − 2x) vanishes and the node mass matrix becomes singular, below
+    −w/2 the model would describe more channel than the device has).
 
     The same object is returned on every call, so that every run shares one compiled program;
     ``args = (params, road)``. The mass-matrix sparsity is detected once

@@ -123,9 +123,11 @@ class ShimmyParams(eqx.Module):
       `c_p` is the documented variant that tests whether that explains the random-road RMS
       values well above Table 5's.
     - `stroke_limit` = 1.0: a run stops (the stroke constraint of
-      :func:`~memjax.models.shimmy.integrated_system`) when a mem-inerter stroke reaches
-      ``stroke_limit · w/2``. 1.0 is the device's end of stroke, where its inertance
-      ``B(x) = (b0/2)(w − 2x)`` vanishes (eq 53). A smaller value stops earlier; fixed-step
+      :func:`~memjax.models.shimmy.integrated_system`) when a mem-inerter stroke leaves
+      ``stroke_limit`` × its domain, ``−stroke_limit·w/2 < x < stroke_limit·w/2`` by default
+      (both sides). 1.0 is the device's ends of stroke: at w/2 its inertance
+      ``B(x) = (b0/2)(w − 2x)`` vanishes (eq 53), at −w/2 the whole channel of eq 56 is on the
+      piston. A smaller value stops earlier; fixed-step
       sweeps use 0.9 (:func:`~memjax.models.shimmy.shimmy_member`), because in the last few per cent
       of the stroke the node time constant ``B(x)/c4`` falls below what an explicit step of
       0.5 ms resolves and the results there are not reproducible.

@@ -240,7 +240,8 @@ def shimmy_member(
       `substeps`: equal solver steps per road interval.
     - `base`: :class:`~memjax.models.shimmy.ShimmyParams` for everything else (default
       ``ShimmyParams(stroke_limit=SWEEP_STROKE_LIMIT)``).
-    - `stroke_limit`: the run stops when a mem-inerter stroke reaches ``stroke_limit · w/2``.
+    - `stroke_limit`: the run stops when a mem-inerter stroke leaves
+      ``(−stroke_limit·w/2, stroke_limit·w/2)`` (``stroke_limit`` × the device's domain).
       ``None`` (default) takes ``base.stroke_limit``, which is :data:`SWEEP_STROKE_LIMIT` = 0.9
       for the default `base` (see below); a value given here replaces ``base.stroke_limit``.
       1.0 runs to the end of the stroke.
@@ -253,7 +254,7 @@ def shimmy_member(
     ``0, save_dt, ..., duration``), ``peak_stroke`` (largest mem-inerter stroke of either side
     [m]), ``liftoff_L``, ``liftoff_R`` (fraction of the samples with no tire load, ``F_zi ≤ 0``),
     ``t_final`` (end of the run [s]) and ``status`` (0 ok; otherwise the first failure, e.g.
-    the stroke constraint ``x < w/2``; then only the samples of the run's valid window count,
+    the stroke constraint ``−w/2 < x < w/2``; then only the samples of the run's valid window count,
     those before the first one outside the model's domain).
 
     **Near the stroke limit.** As ``x → w/2`` the inertance ``B(x) = (b0/2)(w − 2x)`` of the

@@ -15,9 +15,10 @@ afresh by every process (diffrax checks the save times with ``equinox.error_if``
 callback, and JAX does not keep programs with host callbacks in its persistent cache;
 docs/command_line.md), so their compilation is what a second ``memjax reproduce`` waits for.
 
-Each case is compared over the time both methods reached: if one run stops (e.g. the
-mem-inerter stroke limit), both statistics are taken over ``[0, t_stop − STOP_MARGIN]`` and the
-table says so; the run never crashes the job.
+Each case is compared over the time both methods reached: if one run stops (e.g. a
+mem-inerter stroke leaves its domain on either side), both statistics are taken over
+``[0, t_stop − STOP_MARGIN]``, inside the domain, and the tables mark the case as stopped (its
+values are then not in the headline error range); the run never crashes the job.
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ from ...models.shimmy import (
     indicator_values,
     initial_state,
     liftoff_fraction,
+    lowest_stroke,
     peak_stroke,
     pulse_road,
     random_road,
@@ -94,6 +96,8 @@ class CaseResult:
       ``(left, right)``.
     - `num_steps`: per method.
     - `series`: ``{method: {indicator: (T,) array}}`` and ``"t"``, or ``None``.
+    - `lowest_stroke`: per method, lowest mem-inerter stroke in the window [m],
+      ``(left, right)`` (the domain is −w/2 < x < w/2), or ``None``.
     """
 
     name: str
@@ -109,6 +113,7 @@ class CaseResult:
     peak_stroke: dict
     num_steps: dict
     series: dict | None = None
+    lowest_stroke: dict | None = None
 
     @property
     def ok(self) -> bool:
@@ -153,6 +158,7 @@ def _evaluate_batch(sol_i, sol_c, params, roads, statistic):
             out[method] = indicator_values(sol, p, road, statistic, window)
             out[method + "_liftoff"] = liftoff_fraction(sol, p, road, window)
             out[method + "_stroke"] = peak_stroke(sol, p, window)
+            out[method + "_lowest"] = lowest_stroke(sol, p, window)
             out[method + "_series"] = time_series(sol, p, road)
         return out
 
@@ -229,7 +235,8 @@ def run_cases(names, params, roads, *, t1: float, statistic: str, save_dt: float
             window_end=float(ev["window_end"][i]),
             liftoff={m: [float(x) for x in ev[m + "_liftoff"][i]] for m in METHODS},
             peak_stroke={m: [float(x) for x in ev[m + "_stroke"][i]] for m in METHODS},
-            num_steps={m: int(steps[m][i]) for m in METHODS}, series=series)
+            num_steps={m: int(steps[m][i]) for m in METHODS}, series=series,
+            lowest_stroke={m: [float(x) for x in ev[m + "_lowest"][i]] for m in METHODS})
     return results
 
 

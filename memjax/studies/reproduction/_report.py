@@ -27,6 +27,26 @@ def _pct(x: float) -> str:
     return "n/a" if x is None or not math.isfinite(x) else f"{100 * x:.2f} %"
 
 
+def stop_time(r: CaseResult) -> float | None:
+    """When the earlier of the case's stopped runs stopped [s] (``None`` if both reached the
+    end)."""
+    stops = [r.t_final[m] for m in METHODS if r.status[m] != 0]
+    return min(stops) if stops else None
+
+
+def stopped_cases(results: dict) -> dict:
+    """``{case: {"t_stop", "window_end", "runs": {method: message}}}`` of the cases where a run
+    stopped (left the model's domain or failed): their values cover only the valid window
+    ``[0, window_end]`` and are kept out of the headline error range."""
+    return {name: {"t_stop": stop_time(r), "window_end": r.window_end,
+                   "runs": {m: r.message[m] for m in METHODS if r.status[m] != 0}}
+            for name, r in results.items() if not r.ok}
+
+
+def _stopped_mark(r: CaseResult) -> str:
+    return f"stopped at t = {stop_time(r):.3f} s"
+
+
 def _status_note(r: CaseResult) -> str:
     if r.ok:
         return "both runs reached the end"
@@ -52,11 +72,14 @@ def _csv(table: str, results: dict, paper: dict, label: Callable[[str], str]) ->
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(("table", "case", "condition") + HEADER
-               + ("status integrated", "status classical", "window end [s]"))
+               + ("status integrated", "status classical", "window end [s]", "complete",
+                  "stopped at [s]"))
     for name, r in results.items():
+        stop = stop_time(r)
         for row in table_rows(r, paper.get(name)):
             w.writerow((table, name, label(name)) + tuple("" if v is None else v for v in row)
-                       + (r.message["integrated"], r.message["classical"], r.window_end))
+                       + (r.message["integrated"], r.message["classical"], r.window_end,
+                          "yes" if r.ok else "no", "" if stop is None else stop))
     return buf.getvalue()
 
 
@@ -64,12 +87,21 @@ def _markdown(title: str, results: dict, paper: dict, label: Callable[[str], str
               statistic: str) -> str:
     lines = [f"## {title}", ""]
     for name, r in results.items():
-        lines += [f"### {label(name)}", "",
-                  "| Indicator | Unit | Integrated | Classical | Error | Paper integrated "
+        heading = f"### {label(name)}"
+        if not r.ok:
+            heading += f" — {_stopped_mark(r)}"
+        lines += [heading, ""]
+        if not r.ok:
+            lines += [f"**{_stopped_mark(r).capitalize()}** ({_status_note(r)}). The values "
+                      f"marked † are over that valid window only, not over the whole run, "
+                      f"and are left out of the headline error range.", ""]
+        lines += ["| Indicator | Unit | Integrated | Classical | Error | Paper integrated "
                   "| Paper classical | Paper error |",
                   "|---|---|---:|---:|---:|---:|---:|---:|"]
+        mark = "" if r.ok else " †"
         for k, unit, vi, vc, e, pi, pc, pe in table_rows(r, paper.get(name)):
-            lines.append(f"| {LABELS[k]} | {unit} | {_fmt(vi)} | {_fmt(vc)} | {_pct(e)} | "
+            lines.append(f"| {LABELS[k]} | {unit} | {_fmt(vi)}{mark} | {_fmt(vc)}{mark} | "
+                         f"{_pct(e)}{mark} | "
                          f"{_fmt(pi) if pi is not None else '—'} | "
                          f"{_fmt(pc) if pc is not None else '—'} | "
                          f"{_pct(pe) if pe is not None else '—'} |")
@@ -77,9 +109,12 @@ def _markdown(title: str, results: dict, paper: dict, label: Callable[[str], str
                          for m in METHODS)
         stroke = ", ".join(f"{m} {1e3 * r.peak_stroke[m][0]:.1f} / {1e3 * r.peak_stroke[m][1]:.1f}"
                            for m in METHODS)
+        lowest = "" if r.lowest_stroke is None else "; lowest " + ", ".join(
+            f"{m} {1e3 * r.lowest_stroke[m][0]:.1f} / {1e3 * r.lowest_stroke[m][1]:.1f}"
+            for m in METHODS)
         lines += ["", f"{statistic.upper()} over the run; status: {_status_note(r)}. "
-                  f"Lift-off fraction (left / right): {lift}. Peak mem-inerter stroke "
-                  f"(left / right, mm; limit w/2 = 50 mm): {stroke}.", ""]
+                  f"Lift-off fraction (left / right): {lift}. Mem-inerter stroke in the window "
+                  f"(left / right, mm; domain −50 < x < 50 mm): highest {stroke}{lowest}.", ""]
     return "\n".join(lines)
 
 
@@ -141,7 +176,10 @@ def _figure(path: Path, case: CaseResult, title: str) -> Path:
 
 
 def _error_range(results: dict) -> list:
-    errors = [e for r in results.values() for e in r.error.values() if math.isfinite(e)]
+    """``[min, max]`` of the errors of the cases where both runs reached the end (a stopped
+    case's values cover only its valid window: :func:`stopped_cases` lists those)."""
+    errors = [e for r in results.values() if r.ok for e in r.error.values()
+              if math.isfinite(e)]
     return [min(errors), max(errors)] if errors else [None, None]
 
 

@@ -51,6 +51,7 @@ from ._report import (
     _load_label,
     _markdown,
     _tqdm,
+    stopped_cases,
 )
 from ._trends import _trends_markdown, trend_verdicts
 
@@ -82,6 +83,12 @@ def reproduce(out="reproduce_out", quick: bool = False, progress: bool = True,
     road seeds :data:`MEDIAN_SEEDS`; full run only), ``trends.md`` (each claim of Section 6.3
     checked on these numbers) and ``summary.json`` (settings, run status, lift-off fractions,
     peak strokes, error ranges, trend verdicts, timings; updated after every stage).
+
+    A case where a run stopped (a mem-inerter stroke left its domain, −w/2 < x < w/2) is marked
+    as stopped in its tables (``table5.md``: "stopped at t = … s" and † on its values, which
+    cover only the valid window; the CSV's ``complete``/``stopped at [s]`` columns), listed
+    under ``table4_stopped``/``table5_stopped`` of the summary, and left out of the headline
+    ``table4_error_range``/``table5_error_range`` (over the cases that ran to the end).
 
     **Arguments:**
 
@@ -141,6 +148,7 @@ def reproduce(out="reproduce_out", quick: bool = False, progress: bool = True,
                          "Fig 8 style: pulse excitation, no load (memjax, default parameters)")]
         summary["table4"] = {k: _case_json(r) for k, r in pulse.items()}
         summary["table4_error_range"] = _error_range(pulse)
+        summary["table4_stopped"] = stopped_cases(pulse)
         summary["paper_table4_error_range"] = [0.0607, 0.2454]
         record("pulse", files)
 
@@ -159,8 +167,10 @@ def reproduce(out="reproduce_out", quick: bool = False, progress: bool = True,
                          "Fig 10 style: random road, case (2) class B, 20 m/s, no load "
                          "(memjax, default parameters)")]
         summary["table5"] = {k: _case_json(r) for k, r in rnd.items()}
-        summary["table5_error_range"] = _error_range(
-            {k: r for k, r in rnd.items() if k in paper5})
+        table5 = {k: r for k, r in rnd.items() if k in paper5}
+        summary["table5_error_range"] = _error_range(table5)
+        summary["table5_stopped"] = stopped_cases(table5)
+        summary["table5_complete_cases"] = sum(r.ok for r in table5.values())
         summary["paper_table5_error_range"] = [0.0517, 0.1723]
         record("random", files)
 
