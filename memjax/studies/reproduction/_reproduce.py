@@ -191,11 +191,16 @@ def reproduce(out="reproduce_out", quick: bool = False, progress: bool = True,
         source = (f"median over road seeds {used[0]}-{used[-1]}" if len(used) > 1
                   else f"road seed {seed}")
         rows = trend_verdicts({c: r.error for c, r in pulse.items()}, median)
-        ranges = {"pulse (Table 4)": (summary["table4_error_range"],
-                                      summary["paper_table4_error_range"]),
-                  f"random (Table 5, {source})": (
-                      _error_range({c: dataclasses.replace(rnd[c], error=median[c])
-                                    for c in median if c.isdigit()}),
+        # The medians mix runs that reached the end with runs stopped early (over their valid
+        # windows): the label says how many of each case's runs are complete.
+        medians = [e for c in median if c.isdigit() for e in median[c].values()
+                   if np.isfinite(e)]
+        counts = ", ".join(f"({c}) {complete[c]}/{len(used)}" for c in median if c.isdigit())
+        ranges = {"pulse (Table 4, cases that ran to the end)": (
+                      summary["table4_error_range"], summary["paper_table4_error_range"]),
+                  f"random (Table 5, {source}; runs complete: {counts}, the others over "
+                  f"their valid windows)": (
+                      [min(medians), max(medians)] if medians else [None, None],
                       summary["paper_table5_error_range"])}
         files.append(write_text(out / "trends.md", _trends_markdown(rows, source,
                                                                      ranges)))
