@@ -226,11 +226,12 @@ def test_full_sweep_equals_loop_of_single_runs(full_sweep):
     failed = ds["failed"].values
     codes, counts = np.unique(ds["status"].values, return_counts=True)
     print(f"status codes {dict(zip(codes.tolist(), counts.tolist()))}")
-    # Every failure is the stroke limit 0.9·w/2 (a stroke status), and runs that stop are
-    # checked to 1e-9 too (above).
+    # Every failure is the stroke limit 0.9 × the domain (a stroke status, at either end:
+    # −0.9·w/2 or 0.9·w/2), and runs that stop are checked to 1e-9 too (above). A run that
+    # stops at the upper end has its peak stroke near 0.9·w/2; one that stops at the lower end
+    # need not, so no side is asserted.
     max_stroke = float(ShimmyParams().meminerter.max_stroke)
     assert np.all(np.isin(ds["status"].values[failed], STROKE_CODES))
-    assert np.all(ds["peak_stroke"].values[failed] >= 0.8 * max_stroke)
     for name in OUTPUTS:
         assert np.all(np.isfinite(ds[name].values)), name
     # The class B road is the class A road of the same seed scaled by 2 (4× G_q): in a linear

@@ -64,15 +64,20 @@ def test_a_pulse_methods_differ(pulse):
 
 
 def test_a_random_errors_of_paper_order(random_errors):
-    """Claim (a), random road: the errors of BA (cases 2-4), DTL_L, DTL_R and BRAA (all four
-    cases) are within half a decade of Table 5's.
+    """Claim (a), random road: the errors of BA (cases 2-4), DTL_R and BRAA (all four cases)
+    and DTL_L (cases 1-3) are within half a decade of Table 5's (medians; in cases 2-4 most
+    runs stop when a stroke leaves the mem-inerter's domain, and their errors are over the
+    valid windows before the stop).
 
-    Not reproduced: SWS at low excitation (cases 1-2, errors 2.5-5 % vs 9-13 %), BA on the
-    class A road (1.2 % vs 10.4 %) and θ1-θ3 except in case 3 (0.1-2.5 % vs 8-14 %).
+    Not reproduced: SWS at low excitation (cases 1-2, errors 2.5-4.1 % vs 9-13 %), BA on the
+    class A road (1.2 % vs 10.4 %), θ1-θ3 except in case 3 (0.1-1.8 % vs 7-14 %) and, since
+    the domain is checked on both sides, DTL_L in case 4 (1.57 % vs 5.56 %, over windows of
+    2-7.5 s: no case-4 run reaches 10 s).
     """
     median, _ = random_errors
     checks = [("BA", c) for c in ("2", "3", "4")] + [
-        (k, c) for k in ("DTL_L", "DTL_R", "BRAA") for c in ("1", "2", "3", "4")]
+        (k, c) for k in ("DTL_R", "BRAA") for c in ("1", "2", "3", "4")] + [
+        ("DTL_L", c) for c in ("1", "2", "3")]
     for k, case in checks:
         ours, paper = median[case][k], TABLE5[int(case)][k][2]
         assert paper / HALF_DECADE < ours < paper * HALF_DECADE, (case, k, ours, paper)
@@ -94,7 +99,9 @@ def test_b_pulse_load_trend_sws_braa(pulse):
 
 def test_c_rms_errors_increase_with_roughness(random_errors):
     """Claim (c), Fig 11, cases (1) → (3): at 30 m/s, no load, class A → class B increases the
-    RMS error of every indicator (median over the seeds; per seed it holds in 7 or 8 of 8)."""
+    RMS error of every indicator (median over the seeds; per seed it holds in 5-8 of 8, DTL_L
+    being the least robust; case 3's runs mostly stop at the domain's lower end, so its errors
+    are over 3.6-10 s windows)."""
     median, _ = random_errors
     for k in INDICATORS:
         assert median["3"][k] > median["1"][k], (k, median["1"][k], median["3"][k])
@@ -102,22 +109,33 @@ def test_c_rms_errors_increase_with_roughness(random_errors):
 
 def test_d_rms_errors_increase_with_speed(random_errors):
     """Claim (d), Fig 12, cases (2) → (3): on class B, no load, 20 → 30 m/s increases the RMS
-    error of every indicator (median over the seeds; per seed it holds in 6-8 of 8, SWS being
-    the least robust)."""
+    errors of BA, SWS_R, DTL_R, θ1-θ3 and BRAA (median over the seeds; per seed 4-8 of 8).
+
+    Not reproduced since the domain is checked on both sides: SWS_L (4.14 → 4.01 %) and DTL_L
+    (5.58 → 5.38 %). Most runs of both cases now stop when the classical stroke reaches −w/2
+    (7 of 8 roads each), so the two cases are compared over valid windows of different
+    lengths (6.2-10 s and 3.6-10 s), and the per-seed verdicts are weak (SWS_L 3 of 8, BRAA 4).
+    """
     median, _ = random_errors
-    for k in INDICATORS:
+    for k in ("BA", "SWS_R", "DTL_R", "theta1", "theta2", "theta3", "BRAA"):
         assert median["3"][k] > median["2"][k], (k, median["2"][k], median["3"][k])
 
 
-def test_e_theta_errors_decrease_with_load(random_errors):
+def test_e_theta_errors_fall_with_load(random_errors):
     """Claim (e), Fig 13, cases (3) → (3h) → (4), the part reproduced: under random excitation
-    the RMS errors of θ1 and θ3 decrease with the load (load rates 0, 0.5, 1).
+    the RMS errors of θ1 and θ3 are lower at full load than at no load (per seed 7 of 8), and
+    that of θ2 rises and then falls (median 6.22 → 6.44 → 1.63 %; 4 of 8 roads).
 
-    Not reproduced: the errors of BA, SWS, DTL and BRAA do not increase with the load (they
-    fall from no load to full load), and θ2 falls like θ1 instead of rising and then falling.
-    The full-load runs mostly stop early at the mem-inerter stroke limit (docs/reproduction.md).
+    Restated since the domain is checked on both sides: the paper's θ1 and θ3 errors decrease
+    through the half load, ours rise first (θ1 6.36 → 6.63 → 1.75 %, θ3 6.21 → 6.50 →
+    1.68 %), so only the no-load to full-load fall is asserted. Not reproduced: the errors of
+    BA, SWS, DTL and BRAA do not increase with the load. The half- and full-load runs almost
+    all stop when a stroke leaves the domain (complete on 1 and 0 of 8 roads; windows down to
+    2 s), so these medians compare windows of different lengths (docs/reproduction.md).
     """
     median, _ = random_errors
     for k in ("theta1", "theta3"):
         errors = [median[c][k] for c in ("3", "3h", "4")]
-        assert errors[0] > errors[1] > errors[2], (k, errors)
+        assert errors[0] > errors[2], (k, errors)
+    theta2 = [median[c]["theta2"] for c in ("3", "3h", "4")]
+    assert theta2[1] > theta2[0] and theta2[1] > theta2[2], theta2
