@@ -46,6 +46,8 @@ def test_figure4_fractional_run_driven_below_lower_end_stops_inside():
     assert float(sol.final_state.x[0]) <= -W / 2
 
 
+@pytest.mark.slow  # ~30 s a method (compiling); tests/models/test_shimmy.py's narrow-piston
+# run stops at the lower end in the default tier
 @pytest.mark.parametrize("method", ["integrated", "classical"])
 def test_shimmy_run_driven_below_lower_end_stops_with_stroke_status(method):
     params = shimmy.ShimmyParams()

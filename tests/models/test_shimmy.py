@@ -270,7 +270,7 @@ def test_pulse_runs_and_indicators(pulse_runs):
 
 
 def test_stroke_limit_and_per_member_status():
-    """A device with a narrower piston (w = 0.06 m, usable stroke 0.03 m < the ~0.04 m the pulse
+    """A device with a narrower piston (w = 0.06 m, domain |x| < 0.03 m < the ~0.04 m the pulse
     needs) stops the run with the stroke constraint named; under vmap only that member fails,
     the other finishes; states after the stop are NaN."""
     p_ok = ShimmyParams()
@@ -293,9 +293,10 @@ def test_stroke_limit_and_per_member_status():
     x = np.asarray(sols.state.x[1])
     ts = np.asarray(TS_SHORT)
     assert np.all(np.isnan(x[ts > t_final])) and np.all(np.isfinite(x[ts <= t_final]))
-    # the last saved stroke is close to the usable limit 0.03 m
+    # the last saved stroke is close to one end of the domain −0.03 < x < 0.03 m (with the
+    # domain checked on both sides, the pulse reaches the lower end, −w/2, first)
     last = np.asarray(strokes(p_bad, x[ts <= t_final][-1]))
-    assert 0.025 < np.max(last) <= 0.03
+    assert 0.025 < np.max(np.abs(last)) < 0.03
 
 
 @pytest.fixture(scope="module")
