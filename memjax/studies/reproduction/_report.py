@@ -112,7 +112,8 @@ def _markdown(title: str, results: dict, paper: dict, label: Callable[[str], str
         lowest = "" if r.lowest_stroke is None else "; lowest " + ", ".join(
             f"{m} {1e3 * r.lowest_stroke[m][0]:.1f} / {1e3 * r.lowest_stroke[m][1]:.1f}"
             for m in METHODS)
-        lines += ["", f"{statistic.upper()} over the run; status: {_status_note(r)}. "
+        over = "the run" if r.ok else f"the valid window [0, {r.window_end:.3f}] s"
+        lines += ["", f"{statistic.upper()} over {over}; status: {_status_note(r)}. "
                   f"Lift-off fraction (left / right): {lift}. Mem-inerter stroke in the window "
                   f"(left / right, mm; domain −50 < x < 50 mm): highest {stroke}{lowest}.", ""]
     return "\n".join(lines)
