@@ -51,6 +51,7 @@ from ._report import (
     _load_label,
     _markdown,
     _tqdm,
+    stopped_cases,
 )
 from ._trends import _trends_markdown, trend_verdicts
 
@@ -82,6 +83,12 @@ def reproduce(out="reproduce_out", quick: bool = False, progress: bool = True,
     road seeds :data:`MEDIAN_SEEDS`; full run only), ``trends.md`` (each claim of Section 6.3
     checked on these numbers) and ``summary.json`` (settings, run status, lift-off fractions,
     peak strokes, error ranges, trend verdicts, timings; updated after every stage).
+
+    A case where a run stopped (a mem-inerter stroke left its domain, −w/2 < x < w/2) is marked
+    as stopped in its tables (``table5.md``: "stopped at t = … s" and † on its values, which
+    cover only the valid window; the CSV's ``complete``/``stopped at [s]`` columns), listed
+    under ``table4_stopped``/``table5_stopped`` of the summary, and left out of the headline
+    ``table4_error_range``/``table5_error_range`` (over the cases that ran to the end).
 
     **Arguments:**
 
@@ -141,6 +148,7 @@ def reproduce(out="reproduce_out", quick: bool = False, progress: bool = True,
                          "Fig 8 style: pulse excitation, no load (memjax, default parameters)")]
         summary["table4"] = {k: _case_json(r) for k, r in pulse.items()}
         summary["table4_error_range"] = _error_range(pulse)
+        summary["table4_stopped"] = stopped_cases(pulse)
         summary["paper_table4_error_range"] = [0.0607, 0.2454]
         record("pulse", files)
 
@@ -159,8 +167,10 @@ def reproduce(out="reproduce_out", quick: bool = False, progress: bool = True,
                          "Fig 10 style: random road, case (2) class B, 20 m/s, no load "
                          "(memjax, default parameters)")]
         summary["table5"] = {k: _case_json(r) for k, r in rnd.items()}
-        summary["table5_error_range"] = _error_range(
-            {k: r for k, r in rnd.items() if k in paper5})
+        table5 = {k: r for k, r in rnd.items() if k in paper5}
+        summary["table5_error_range"] = _error_range(table5)
+        summary["table5_stopped"] = stopped_cases(table5)
+        summary["table5_complete_cases"] = sum(r.ok for r in table5.values())
         summary["paper_table5_error_range"] = [0.0517, 0.1723]
         record("random", files)
 
@@ -181,11 +191,16 @@ def reproduce(out="reproduce_out", quick: bool = False, progress: bool = True,
         source = (f"median over road seeds {used[0]}-{used[-1]}" if len(used) > 1
                   else f"road seed {seed}")
         rows = trend_verdicts({c: r.error for c, r in pulse.items()}, median)
-        ranges = {"pulse (Table 4)": (summary["table4_error_range"],
-                                      summary["paper_table4_error_range"]),
-                  f"random (Table 5, {source})": (
-                      _error_range({c: dataclasses.replace(rnd[c], error=median[c])
-                                    for c in median if c.isdigit()}),
+        # The medians mix runs that reached the end with runs stopped early (over their valid
+        # windows): the label says how many of each case's runs are complete.
+        medians = [e for c in median if c.isdigit() for e in median[c].values()
+                   if np.isfinite(e)]
+        counts = ", ".join(f"({c}) {complete[c]}/{len(used)}" for c in median if c.isdigit())
+        ranges = {"pulse (Table 4, cases that ran to the end)": (
+                      summary["table4_error_range"], summary["paper_table4_error_range"]),
+                  f"random (Table 5, {source}; runs complete: {counts}, the others over "
+                  f"their valid windows)": (
+                      [min(medians), max(medians)] if medians else [None, None],
                       summary["paper_table5_error_range"])}
         files.append(write_text(out / "trends.md", _trends_markdown(rows, source,
                                                                      ranges)))
