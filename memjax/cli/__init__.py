@@ -2,7 +2,8 @@
 ``memjax stability``, ``memjax demo``.
 
 Every user mistake ends with one line naming the parameter and what it must be, and exit
-code 2, before anything is computed; nothing is shown as a Python traceback.
+code 2, before anything is computed or created (output folders are made only once every
+argument has been checked); nothing is shown as a Python traceback.
 
 Before JAX starts its backend, :func:`main` gives it one CPU device per core and switches on
 its persistent compilation cache (:data:`EPILOG`, docs/command_line.md). Only the command
@@ -17,7 +18,7 @@ import sys
 from pathlib import Path
 
 from . import _stability, _sweep
-from ._args import UsageError, output_folder, positive_int
+from ._args import UsageError, bounded_int, planned_folder
 from ._commands import calibrate, demo, reproduce
 
 DESCRIPTION = (
@@ -27,6 +28,9 @@ DESCRIPTION = (
     "parameters to Table 4; 'memjax sweep' runs a sweep of the shimmy model described by a "
     "TOML file; 'memjax stability' gives the shimmy model's modes, stability maps and "
     "critical speeds; 'memjax demo' runs the Figure 4 system by both methods.")
+
+#: Largest ``memjax calibrate --steps``: each step is one gradient of every Table 4 run.
+CALIBRATE_MAX_STEPS = 10_000
 
 #: Where the command caches compiled programs unless ``MEMJAX_CACHE_DIR`` says otherwise.
 DEFAULT_CACHE_DIR = "~/.cache/memjax/jax"
@@ -66,16 +70,28 @@ def configure_jax(environ=os.environ) -> None:
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
 
+class _ParseError(Exception):
+    """A mistake found by argparse: printed as one line, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ``argparse`` parser whose errors are one line (the usage is left to ``--help``) and
+    are returned by :func:`main` as exit code 2 rather than raised as ``SystemExit``."""
+
+    def error(self, message):
+        raise _ParseError(f"{self.prog}: error: {message} (see {self.prog} --help)")
+
+
 def _parser() -> argparse.ArgumentParser:
     from .. import __version__
 
-    parser = argparse.ArgumentParser(prog="memjax", description=DESCRIPTION, epilog=EPILOG)
+    parser = _Parser(prog="memjax", description=DESCRIPTION, epilog=EPILOG)
     parser.add_argument("--version", action="version", version=f"memjax {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     p = sub.add_parser("reproduce", help="reproduce Tables 4 and 5 and Figures 8 and 10",
                        description="Reproduce the paper's Tables 4-5 (both methods) and Figs 8 "
                        "and 10 into an output folder (CSV, Markdown, PNG, summary.json).")
-    p.add_argument("--out", default="reproduce_out", type=output_folder,
+    p.add_argument("--out", default="reproduce_out", type=planned_folder,
                    help="output folder, created if missing (default: %(default)s)")
     p.add_argument("--quick", action="store_true", help="2 s horizons: a smoke test only")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -83,17 +99,20 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("calibrate", help="fit the unstated pulse parameters to Table 4",
                        description="Fit the pulse length, J_br and the initial angles to "
                        "Table 4 by gradient descent (a fit, not a reproduction).")
-    p.add_argument("--out", default="reproduce_out", type=output_folder,
+    p.add_argument("--out", default="reproduce_out", type=planned_folder,
                    help="output folder, created if missing (default: %(default)s)")
-    p.add_argument("--steps", type=positive_int, default=60,
-                   help="optimiser steps, an integer >= 1 (default: %(default)s)")
+    p.add_argument("--steps", type=bounded_int(1, CALIBRATE_MAX_STEPS), default=60,
+                   help=f"optimiser steps, an integer in 1..{CALIBRATE_MAX_STEPS} (each step "
+                   "is one gradient of every Table 4 run, so the upper bound is already "
+                   "hours of computing) (default: %(default)s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=calibrate)
     p = sub.add_parser("demo", help="the Figure 4 system by both methods",
                        description="Simulate the Figure 4 system (mem-inerter, mass, spring, "
                        "damper) by both methods and print how far apart they are.")
-    p.add_argument("--out", default=None, type=output_folder,
-                   help="optional output folder for a PNG of the responses")
+    p.add_argument("--out", default=None, type=planned_folder,
+                   help="optional output folder for a PNG of the responses, created if "
+                   "missing")
     p.set_defaults(func=demo)
     _stability.add_parser(sub)
     _sweep.add_parser(sub)
@@ -104,7 +123,11 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line with `argv` (default ``sys.argv[1:]``); returns the exit code."""
     configure_jax()
     parser = _parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except _ParseError as exc:
+        print(exc, file=sys.stderr)
+        return 2
     try:
         return args.func(args)
     except UsageError as exc:

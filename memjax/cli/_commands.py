@@ -1,7 +1,10 @@
-"""The subcommands: each runs a study through its public API and prints a short closing
-summary (where the files went, the headline result)."""
+"""The subcommands: each creates its output folder (its arguments are all checked by then),
+runs a study through its public API and prints a short closing summary (where the files
+went, the headline result)."""
 
 from __future__ import annotations
+
+from ._args import make_folder
 
 
 def _files(out, names) -> str:
@@ -11,6 +14,7 @@ def _files(out, names) -> str:
 def reproduce(args) -> int:
     from ..studies.reproduction import reproduce as run
 
+    make_folder(args.out)
     summary = run(out=args.out, quick=args.quick, progress=not args.no_progress)
     lo4, hi4 = summary["table4_error_range"]
     lo5, hi5 = summary["table5_error_range"]
@@ -26,6 +30,7 @@ def reproduce(args) -> int:
 def calibrate(args) -> int:
     from ..studies.reproduction import calibrate as run
 
+    make_folder(args.out)
     result = run(out=args.out, steps=args.steps, progress=not args.no_progress)
     print(f"memjax calibrate: done; files in {args.out}:\n"
           f"{_files(args.out, ['calibration.json', 'calibration.md'])}")
@@ -41,6 +46,8 @@ def calibrate(args) -> int:
 def demo(args) -> int:
     from ..models.examples import figure4_demo
 
+    if args.out is not None:
+        make_folder(args.out)
     figure4_demo(out=None if args.out is None else str(args.out))
     if args.out is not None:
         print(f"memjax demo: figure in {args.out / 'figure4_demo.png'}")

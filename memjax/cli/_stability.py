@@ -3,24 +3,38 @@ model (paper Section 6.2) about straight running."""
 
 from __future__ import annotations
 
-import sys
+from ._args import UsageError, bounded_float, bounded_int, make_folder, planned_folder
 
-from ._args import output_folder
+
+#: Speeds of the maps [m/s]: above 0 (the slip-angle dynamics of eq 78 and the linearisation
+#: about straight running need a rolling wheel), at most 150 m/s (540 km/h, above any road
+#: vehicle's speed; the same bound as ``ShimmyParams.v``).
+SPEED_RANGE = (0.0, 150.0)
+#: Points per map axis: at least 2 (a map needs two), at most 512 (each point is one eigenvalue
+#: problem of the linearised model, per speed).
+POINTS_RANGE = (2, 512)
 
 
 def add_parser(subparsers):
     """Add the ``stability`` subcommand to an ``argparse`` subparsers object."""
+    speed = bounded_float(*SPEED_RANGE, "m/s")
+    points = bounded_int(*POINTS_RANGE)
+    lo, hi = SPEED_RANGE
     p = subparsers.add_parser("stability", help="modal table, stability maps, critical speed "
                               "and limit cycle of the shimmy model")
-    p.add_argument("--out", default="stability_out", type=output_folder,
+    p.add_argument("--out", default="stability_out", type=planned_folder,
                    help="output folder, created if missing (default: %(default)s)")
-    p.add_argument("--v-min", type=float, default=2.0, help="lowest speed [m/s] (default: "
-                   "%(default)s)")
-    p.add_argument("--v-max", type=float, default=80.0, help="highest speed [m/s] (default: "
-                   "%(default)s)")
-    p.add_argument("--n-speeds", type=int, default=64, help="speeds on the map (default: "
-                   "%(default)s)")
-    p.add_argument("--n-values", type=int, default=64, help="loads / trails on the maps "
+    p.add_argument("--v-min", type=speed, default=2.0,
+                   help=f"lowest speed [m/s], in ({lo:g}, {hi:g}] and below --v-max: the "
+                   "model needs a rolling wheel, and 150 m/s is above any road vehicle's "
+                   "speed (default: %(default)s)")
+    p.add_argument("--v-max", type=speed, default=80.0,
+                   help=f"highest speed [m/s], in ({lo:g}, {hi:g}] (default: %(default)s)")
+    p.add_argument("--n-speeds", type=points, default=64,
+                   help=f"speeds on the map, {POINTS_RANGE[0]}..{POINTS_RANGE[1]}: each is one "
+                   "eigenvalue problem per load or trail (default: %(default)s)")
+    p.add_argument("--n-values", type=points, default=64,
+                   help=f"loads / trails on the maps, {POINTS_RANGE[0]}..{POINTS_RANGE[1]} "
                    "(default: %(default)s)")
     p.add_argument("--reciprocal-caster-torque", action="store_true",
                    help="the model variant in which the suspension acts back on the steering")
@@ -33,23 +47,13 @@ def add_parser(subparsers):
     return p
 
 
-def _check(args) -> str | None:
-    if not 0.0 < args.v_min < args.v_max <= 150.0:
-        return (f"--v-min and --v-max must satisfy 0 < v_min < v_max <= 150 m/s "
-                f"(got {args.v_min}, {args.v_max})")
-    for name in ("n_speeds", "n_values"):
-        value = getattr(args, name)
-        if not 2 <= value <= 512:
-            return f"--{name.replace('_', '-')} must be in 2..512 (got {value})"
-    return None
-
-
 def run(args) -> int:
-    """Run the study; bad input gives one line on stderr and exit code 2."""
-    problem = _check(args)
-    if problem is not None:
-        print(f"memjax stability: {problem}", file=sys.stderr)
-        return 2
+    """Run the study; bad input raises :class:`UsageError` (one line on stderr, exit code 2)
+    before the output folder is made."""
+    if not args.v_min < args.v_max:
+        raise UsageError(f"--v-min must be below --v-max (got {args.v_min:g} and "
+                         f"{args.v_max:g} m/s)")
+    make_folder(args.out)
     from ..models import shimmy
     from ..studies.stability import damped_report, stability_report
 

@@ -28,6 +28,7 @@ from ._unrolled import Unrolled as Unrolled
 from ._validation import as_float_array as as_float_array
 from ._validation import as_float_arrays as as_float_arrays
 from ._validation import check_finite as check_finite
+from ._validation import check_in_range as check_in_range
 from ._validation import check_nonnegative as check_nonnegative
 from ._validation import check_positive as check_positive
 from ._validation import is_concrete as is_concrete

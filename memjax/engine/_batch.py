@@ -263,15 +263,13 @@ def simulate_batch(
                          "the steps when it compiles the loop")
     t0_f, t1_f = float(np.asarray(t0)), float(np.asarray(t1))
     ts_np = np.array([t0_f, t1_f]) if ts is None else np.asarray(ts, dtype=float)
-    t0, t1, _ = check_problem(system, state0, formulation, t0, t1, ts_np, steps)
-    if ts_np.size and not (ts_np.min() >= t0_f and ts_np.max() <= t1_f):
-        raise ValueError(f"ts must lie in [t0, t1] = [{t0_f}, {t1_f}] (got values from "
-                         f"{ts_np.min()} to {ts_np.max()})")
     leaves = jax.tree_util.tree_leaves((state0, args))
     sizes = {jnp.shape(leaf)[0] if jnp.ndim(leaf) else None for leaf in leaves}
     if len(sizes) != 1 or None in sizes:
         raise ValueError("every array leaf of state0 and args must have a leading batch axis "
                          f"of the same length (got leading sizes {sorted(map(str, sizes))})")
+    t0, t1, _ = check_problem(system, state0, formulation, t0, t1, ts_np, steps, args,
+                              batched=True)
     solver = diffrax.Tsit5() if solver is None else solver
     if isinstance(solver, Unrolled):
         solver = solver.solver

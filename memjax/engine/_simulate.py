@@ -200,7 +200,8 @@ def simulate(
     for name, tol in (("rtol", rtol), ("atol", atol)):
         if not isinstance(tol, jax.core.Tracer) and not np.all(np.asarray(tol) > 0):
             raise ValueError(f"{name} must be > 0 (got {tol})")
-    t0, t1, ts = check_problem(system, state0, formulation, t0, t1, ts, steps)
+    args = traced_args(args)
+    t0, t1, ts = check_problem(system, state0, formulation, t0, t1, ts, steps, args)
     if steps is not None:
         if stepsize_controller is not None:
             raise ValueError("give either steps or stepsize_controller, not both")
@@ -213,7 +214,7 @@ def simulate(
         dt0 = jnp.asarray(dt0, dtype=float)
     elif isinstance(stepsize_controller, diffrax.ConstantStepSize):
         raise ValueError("dt0 must be given with a constant step size")
-    return _simulate(system, state0, traced_args(args), t0, t1, ts, dt0, jnp.asarray(rtol, float),
+    return _simulate(system, state0, args, t0, t1, ts, dt0, jnp.asarray(rtol, float),
                      jnp.asarray(atol, float), solver=solver, max_steps=max_steps,
                      adjoint=adjoint, stepsize_controller=stepsize_controller,
                      formulation=formulation, with_accelerations=accelerations,

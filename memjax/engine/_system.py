@@ -271,21 +271,47 @@ class AbstractLagrangianSystem(eqx.Module):
     def constraint_margins(self, t, state: State, args: Args = None) -> tuple[Scalar, ...]:
         return tuple(jnp.asarray(g(t, state, args)) for _, g in self.constraints)
 
-    def check_state(self, state: State) -> None:
-        """Raise `ValueError` unless the state's arrays have this system's sizes."""
-        for field, value, n in (("x", state.x, self.n_dof), ("v", state.v, self.n_dof),
-                                ("aux", state.aux, self.n_aux)):
-            if jnp.shape(value)[-1:] != (n,):
-                raise ValueError(f"state.{field} must have trailing dimension {n} "
-                                 f"(got shape {jnp.shape(value)})")
+    def check_state(self, state: State, *, batched: bool = False, owner: str = "state") -> None:
+        """Raise `ValueError` unless the state's arrays have this system's shapes: ``(n_dof,)``
+        for `x`, `v` (and `zeta`, integrated method), ``(n_aux,)`` for `aux`; with `batched`,
+        one leading batch axis before each. `owner` names the state in the message."""
+        fields = [("x", state.x, self.n_dof), ("v", state.v, self.n_dof),
+                  ("aux", state.aux, self.n_aux)]
+        if isinstance(self, IntegratedLagrangian):
+            if state.zeta is None:
+                raise ValueError(f"{owner}.zeta must be given for the integrated method "
+                                 f"(shape ({self.n_dof},); see initial_state)")
+            fields.append(("zeta", state.zeta, self.n_dof))
+        for field, value, n in fields:
+            shape = jnp.shape(value)
+            ok = (len(shape) == 2 and shape[1:] == (n,)) if batched else shape == (n,)
+            if not ok:
+                wanted = f"(B, {n})" if batched else f"({n},)"
+                raise ValueError(f"{owner}.{field} must have shape {wanted} "
+                                 f"({'n_aux' if field == 'aux' else 'n_dof'}={n}; "
+                                 f"got shape {shape})")
 
     def _checked_state(self, x0, v0, aux0, zeta) -> State:
-        x0 = jnp.asarray(x0, dtype=float)
-        v0 = jnp.asarray(v0, dtype=float)
-        aux0 = jnp.zeros(self.n_aux, x0.dtype) if aux0 is None else jnp.asarray(aux0, float)
-        state = State(x=x0, v=v0, aux=aux0, zeta=zeta)
-        self.check_state(state)
-        return state
+        names = {"x": "x0", "v": "v0", "aux": "aux0", "zeta": "zeta0"}
+        arrays = {}
+        for field, value in (("x", x0), ("v", v0), ("aux", aux0), ("zeta", zeta)):
+            if value is None:
+                arrays[field] = None
+                continue
+            try:
+                arrays[field] = jnp.asarray(value, dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"initial_state: {names[field]} must be an array of numbers "
+                                 f"({exc})") from None
+        x0 = arrays["x"]
+        aux0 = jnp.zeros(self.n_aux, x0.dtype) if arrays["aux"] is None else arrays["aux"]
+        for field, value, n in (("x", x0, self.n_dof), ("v", arrays["v"], self.n_dof),
+                                ("aux", aux0, self.n_aux), ("zeta", arrays["zeta"], self.n_dof)):
+            if value is not None and jnp.shape(value) != (n,):
+                raise ValueError(f"initial_state: {names[field]} must have shape ({n},) "
+                                 f"({'n_aux' if field == 'aux' else 'n_dof'}={n}; got shape "
+                                 f"{jnp.shape(value)})")
+        return State(x=x0, v=arrays["v"], aux=aux0, zeta=arrays["zeta"])
 
 
 class ClassicalLagrangian(AbstractLagrangianSystem):
@@ -342,8 +368,8 @@ class IntegratedLagrangian(AbstractLagrangianSystem):
     def initial_state(self, x0, v0, aux0=None, zeta0=None) -> State:
         """Build and check an initial :class:`State` (``aux0`` and ``zeta0`` default to zero:
         ζ = ∫₀ᵗ x dτ, eqs 59-62, so ζ(0) = 0 unless the user says otherwise)."""
-        x0 = jnp.asarray(x0, dtype=float)
-        zeta0 = jnp.zeros_like(x0) if zeta0 is None else jnp.asarray(zeta0, float)
+        if zeta0 is None:
+            zeta0 = jnp.zeros(np.shape(x0), float)
         return self._checked_state(x0, v0, aux0, zeta0)
 
     def _parts(self, t, zeta, x, args):

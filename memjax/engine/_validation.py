@@ -73,3 +73,19 @@ def check_nonnegative(owner: str, name: str, value: ArrayLike) -> None:
         raise ValueError(f"{owner}: {name} must be finite and >= 0 (got {name}={_format(array)})")
 
 
+
+
+def check_in_range(owner: str, name: str, value: ArrayLike, low: float, high: float,
+                   unit: str = "", *, low_open: bool = False, reason: str = "") -> None:
+    """Raise `ValueError` unless every entry of the concrete `value` lies in ``[low, high]``
+    (``(low, high]`` if `low_open`); the message names the range, its unit and its `reason`."""
+    if not is_concrete(value):
+        return
+    array = np.asarray(value)
+    above = array > low if low_open else array >= low
+    # Written so that NaN fails too.
+    if not np.all(above & (array <= high)):
+        left = "(" if low_open else "["
+        why = f"; {reason}" if reason else ""
+        raise ValueError(f"{owner}: {name} must be in {left}{low:g}, {high:g}]"
+                         f"{' ' + unit if unit else ''}{why} (got {name}={_format(array)})")

@@ -308,7 +308,7 @@ def test_invalid_system_definitions():
         IntegratedLagrangian(lbar, 1, n_aux=2)
     with pytest.raises(ValueError, match="names"):
         IntegratedLagrangian(lbar, 1, names=("a", "b"))
-    with pytest.raises(ValueError, match="state.x"):
+    with pytest.raises(ValueError, match="x0 must have shape"):
         IntegratedLagrangian(lbar, 1).initial_state([0.0, 1.0], [0.0])
 
 

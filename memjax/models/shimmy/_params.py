@@ -16,6 +16,7 @@ from ...elements import FluidMemInerter
 from ...engine import (
     as_float_array,
     check_finite,
+    check_in_range,
     check_nonnegative,
     check_positive,
     is_concrete,
@@ -33,6 +34,31 @@ _POSITIVE = ("J1", "J2", "J3", "J_br", "m_w", "m_b", "a", "b", "L_f", "k1", "k2"
              "sigma", "a_m", "v", "g", "pulse_amplitude", "pulse_length", "n0", "n00",
              "pulse_duration", "random_duration")
 _FINITE = ("gamma", "l_d", "theta1_0", "theta2_0", "theta3_0")
+
+#: Lengths of the suspension and steering geometry and of the tire contact [m].
+_LENGTHS = ("a", "b", "L_f", "R", "l_a", "l_b", "l_c", "l_e", "l_g", "e", "sigma", "a_m")
+_SMALL_ANGLE = ("the linkage of eqs 63-66 is written for small angles, with no sin or cos; "
+                "a value in degrees is caught")
+#: The physical inputs with a bounded range: name -> (low, high, unit, low open, reason). The
+#: class docstring ("Ranges") states the same bounds and reasons.
+RANGES = {
+    "v": (0.0, 150.0, "m/s", True, "the slip-angle dynamics (eq 78) need a rolling wheel; "
+          "150 m/s (540 km/h) is above any road vehicle's speed"),
+    "m_b": (100.0, 3000.0, "kg", False, "the rest of the model (Table 3) is a passenger car's "
+            "front axle, loaded with 600-960 kg (Section 6.3)"),
+    **{name: (0.0, 10.0, "m", True, "a vehicle's dimension; a length in mm is caught")
+       for name in _LENGTHS},
+    "l_d": (-10.0, 10.0, "m", False, "a vehicle's dimension; a length in mm is caught"),
+    "gamma": (-0.5, 0.5, "rad", False, "caster enters eqs 66-71 as a small angle; a value "
+              "in degrees is caught"),
+    **{name: (-0.5, 0.5, "rad", False, _SMALL_ANGLE)
+       for name in ("theta1_0", "theta2_0", "theta3_0")},
+    "pulse_amplitude": (0.0, 0.5, "m", True, "the linear tire spring k_t of eq 64 holds for "
+                        "road heights small against the wheel radius R = 0.4 m"),
+    **{name: (0.0, 600.0, "s", True, "the states saved on the 1 ms grid of a run grow with "
+              "the duration (29 float64 per ms); the paper's runs are 5 s and 10 s")
+       for name in ("pulse_duration", "random_duration")},
+}
 
 
 class ShimmyParams(eqx.Module):
@@ -129,6 +155,26 @@ class ShimmyParams(eqx.Module):
       sweeps use 0.9 (:func:`~memjax.models.shimmy.shimmy_member`), because in the last few per cent
       of the stroke the node time constant ``B(x)/c4`` falls below what an explicit step of
       0.5 ms resolves and the results there are not reproducible.
+
+    **Ranges** (checked when the parameters are built from concrete values; each bound with
+    its reason, :data:`RANGES`):
+
+    - `v` in (0, 150] m/s: the slip-angle dynamics (eq 78) need a rolling wheel; 150 m/s
+      (540 km/h) is above any road vehicle's speed.
+    - `m_b` in [100, 3000] kg: the rest of the model (Table 3) is a passenger car's front
+      axle, loaded with 600-960 kg (Section 6.3).
+    - the lengths `a`, `b`, `L_f`, `R`, `l_a`, `l_b`, `l_c`, `l_e`, `l_g`, `e`, `sigma`, `a_m`
+      in (0, 10] m and `l_d` in [−10, 10] m: a vehicle's dimensions; a length given in mm is
+      caught.
+    - `gamma` in [−0.5, 0.5] rad: caster enters eqs 66-71 as a small angle.
+    - `theta1_0`, `theta2_0`, `theta3_0` in [−0.5, 0.5] rad: the linkage of eqs 63-66 is
+      written for small angles, with no sin or cos (a value in degrees is caught).
+    - `pulse_amplitude` in (0, 0.5] m: the linear tire spring k_t of eq 64 holds for road
+      heights small against the wheel radius R = 0.4 m.
+    - `pulse_duration`, `random_duration` in (0, 600] s: the states saved on the 1 ms grid of
+      a run grow with the duration (29 float64 per ms); the paper's runs are 5 s and 10 s.
+    - every other stiffness, damping, inertia and mass is finite and > 0 (`c_p` >= 0), and
+      `stroke_limit` is in (0, 1].
     """
 
     # Table 3
@@ -195,6 +241,9 @@ class ShimmyParams(eqx.Module):
         for name in _FINITE:
             check_finite(owner, name, getattr(self, name))
         check_nonnegative(owner, "c_p", self.c_p)
+        for name, (low, high, unit, low_open, reason) in RANGES.items():
+            check_in_range(owner, name, getattr(self, name), low, high, unit,
+                           low_open=low_open, reason=reason)
         if is_concrete(self.l_c, self.l_d) and not np.all(np.asarray(self.l_c - self.l_d) > 0):
             raise ValueError(f"{owner}: l_c - l_d must be > 0 so that the lever ratio "
                              f"r = l_e/(l_c - l_d) is finite and positive "
