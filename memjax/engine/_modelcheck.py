@@ -9,10 +9,13 @@ from it, with a message about gradients; forces of the wrong shape fail inside t
 So before a system's first run, :func:`check_model` evaluates L̄ (or L), D̄, Q, every
 constraint and the auxiliary rates at the initial state:
 
-- their output shapes, from an abstract evaluation (``jax.eval_shape``: no computation, so it
-  works on the abstract values inside ``jax.jit``, ``jax.vmap`` and ``jax.grad`` too);
-- every array read, under ``jax.experimental.checkify``'s index checks, on concrete values
-  (compiled and run once). Under ``jax.vmap`` and ``jax.grad`` the values are tracers; the
+- their output shapes, from one trace each at abstract values (``jax.make_jaxpr``: no
+  computation, so it works on the abstract values inside ``jax.jit``, ``jax.vmap`` and
+  ``jax.grad`` too);
+- every array read with indices known only at run time (gather, dynamic slice, scatter; a
+  static ``x[i]`` is a slice that JAX checks while tracing), under
+  ``jax.experimental.checkify``'s index checks, on concrete values: the traced programs of
+  the functions that have such reads, compiled as one program and run once. Under ``jax.vmap`` and ``jax.grad`` the values are tracers; the
   concrete values behind them are used where JAX keeps them (the first member of a batch, the
   primal of a derivative); inside a user's ``jax.jit`` there are none, and only the shapes are
   checked until a later call with concrete values.
@@ -34,6 +37,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.experimental import checkify
 
+from ._system import IntegratedLagrangian
+
 #: Whether :func:`check_model` runs (an internal switch; the model-check benchmark turns it off
 #: to measure what the check costs).
 ENABLED = True
@@ -45,8 +50,7 @@ _MAX_ENTRIES = 1024
 
 
 def _describe(fn) -> str:
-    name = getattr(fn, "__qualname__", None) or type(fn).__name__
-    return name
+    return getattr(fn, "__qualname__", None) or type(fn).__name__
 
 
 def _roles(system):
@@ -65,8 +69,6 @@ def _roles(system):
 
 def _coordinates(system, state):
     # The integrated method's L̄(t, ζ, ζ̇), the classical L(t, x, ẋ) (memjax/engine/_system.py).
-    from ._system import IntegratedLagrangian
-
     if isinstance(system, IntegratedLagrangian):
         return state.zeta, state.x
     return state.x, state.v

@@ -23,8 +23,8 @@ def test_version():
 
 
 @pytest.mark.parametrize("args, needle", [
-    (("calibrate", "--steps", "-5"), "--steps: must be an integer >= 1 (got -5)"),
-    (("calibrate", "--steps", "many"), "--steps: must be an integer >= 1 (got 'many')"),
+    (("calibrate", "--steps", "-5"), "--steps: must be an integer in 1..10000 (got -5)"),
+    (("calibrate", "--steps", "many"), "--steps: must be an integer in 1..10000 (got 'many')"),
     (("reproduce", "--out", "FILE"), "exists and is not a folder"),
     (("reproduce", "--out", "/proc/memjax-out"), "cannot write to folder"),
     (("reproduce", "--bogus"), "unrecognized arguments: --bogus"),
