@@ -198,7 +198,12 @@ def _concrete_leaf(leaf):
             return None
     if isinstance(leaf, jax.core.Tracer):
         return None
-    value = np.asarray(leaf)
+    if not any(axis is not None for axis in takes):
+        return leaf
+    try:
+        value = np.asarray(leaf)
+    except TypeError:  # e.g. typed PRNG keys: no NumPy form
+        return None
     for axis in reversed(takes):
         if axis is not None:
             value = np.take(value, 0, axis=axis)
@@ -215,7 +220,7 @@ def _concrete(tree, batched):
                 return None
             if batched:
                 value = value[0]
-            out.append(jnp.asarray(value))
+            out.append(value if isinstance(value, jax.Array) else jnp.asarray(value))
         else:
             out.append(leaf)
     return jax.tree_util.tree_unflatten(treedef, out)
