@@ -6,7 +6,8 @@ compiled evaluation under checkify's index checks). This measures, on the integr
 model over the pulse road:
 
 - the first ``simulate`` call (tracing, compilation and the run) with the check on and off,
-  each in a fresh process, alternating on/off, `REPEATS` times each: min and median;
+  each in a fresh process, alternating on/off, `REPEATS` times each: min and median, and the
+  ratio of each "on" process to the "off" process after it (similar load);
 - the check's own time in the "on" processes (the first call of the check);
 - a warm call (same shapes, compiled program reused) with the check on and off: the median of
   `WARM_CALLS` calls per process, and the check's own look-up time on a warm call.
@@ -24,7 +25,7 @@ import sys
 import time
 from pathlib import Path
 
-REPEATS = 4
+REPEATS = 5
 WARM_CALLS = 20
 T1 = 0.5  # a short pulse run: the first call is dominated by compilation
 
@@ -94,6 +95,7 @@ def main() -> dict:
         return {"min": min(values), "median": statistics.median(values), "all": values}
 
     first_on, first_off = stats("on", "first_call_s"), stats("off", "first_call_s")
+    pairs = [a["first_call_s"] / b["first_call_s"] for a, b in zip(runs["on"], runs["off"])]
     warm_on, warm_off = stats("on", "warm_call_s"), stats("off", "warm_call_s")
     result = {
         "what": "integrated shimmy model, pulse road, memjax.simulate (adaptive Tsit5), "
@@ -104,6 +106,9 @@ def main() -> dict:
         "first_call_ratio_on_over_off": {
             "min": first_on["min"] / first_off["min"],
             "median": first_on["median"] / first_off["median"]},
+        # Each "on" process and the "off" process right after it ran under similar load.
+        "first_call_paired_ratio_on_over_off": {
+            "min": min(pairs), "median": statistics.median(pairs), "all": pairs},
         "check_first_s": stats("on", "check_first_s"),
         "check_share_of_first_call": statistics.median(
             r["check_first_s"] / r["first_call_s"] for r in runs["on"]),
