@@ -12,8 +12,9 @@ constraint and the auxiliary rates at the initial state:
 - their output shapes, from one trace each at abstract values (``jax.make_jaxpr``: no
   computation, so it works on the abstract values inside ``jax.jit``, ``jax.vmap`` and
   ``jax.grad`` too);
-- every array read with indices known only at run time (gather, dynamic slice, scatter; a
-  static ``x[i]`` is a slice that JAX checks while tracing), under
+- every array read with indices known only at run time (gather, dynamic slice, scatter;
+  JAX traces an in-range static ``x[i]`` as a slice, which cannot read out of range, and an
+  out-of-range one as a clamped dynamic slice), under
   ``jax.experimental.checkify``'s index checks, on concrete values: the traced programs of
   the functions that have such reads, compiled as one program and run once. Under ``jax.vmap`` and ``jax.grad`` the values are tracers; the
   concrete values behind them are used where JAX keeps them (the first member of a batch, the
@@ -135,8 +136,9 @@ def _trace(system, t, state, args):
     return programs
 
 
-#: Primitives whose indices are values (a static ``x[i]`` is a ``slice``, checked when traced):
-#: the only ones that can read or write out of range.
+#: Primitives whose indices are values (an in-range static ``x[i]`` is traced as a ``slice``,
+#: an out-of-range one as a clamped ``dynamic_slice``): the only ones that can read or write
+#: out of range.
 _DYNAMIC_INDEXING = frozenset({"gather", "dynamic_slice", "dynamic_update_slice", "scatter",
                                "scatter-add", "scatter_add", "scatter-mul", "scatter_mul",
                                "scatter-min", "scatter_min", "scatter-max", "scatter_max"})
