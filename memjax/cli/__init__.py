@@ -75,11 +75,12 @@ class _ParseError(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
-    """An ``argparse`` parser whose errors are one line (the usage is left to ``--help``) and
-    are returned by :func:`main` as exit code 2 rather than raised as ``SystemExit``."""
+    """An ``argparse`` parser whose errors are one line, argparse's own error line without the
+    usage before it (that is ``--help``), returned by :func:`main` as exit code 2 rather than
+    raised as ``SystemExit``."""
 
     def error(self, message):
-        raise _ParseError(f"{self.prog}: error: {message} (see {self.prog} --help)")
+        raise _ParseError(f"{self.prog}: error: {message}")
 
 
 def _parser() -> argparse.ArgumentParser:
