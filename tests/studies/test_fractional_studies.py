@@ -93,3 +93,13 @@ def test_docs_example_runs():
     exec(compile(code.replace("print(", "_ = ("), "docs/fractional.md", "exec"), namespace)
     value, derivative = namespace["peak"](0.5), namespace["jax"].grad(namespace["peak"])(0.5)
     assert np.isfinite(value) and np.isfinite(derivative) and derivative != 0.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("member", [shimmy.shimmy_member, fractional.shimmy_fractional_member])
+def test_duration_whose_save_grid_rounds_past_t1_runs(member):
+    # 0.001·700 = 0.7000000000000001 > 0.7: the members clip their save grid to the duration,
+    # which simulate and simulate_batch require (ts inside [t0, t1]).
+    assert 0.001 * np.arange(701)[-1] > 0.7
+    out = member(MEMBER, duration=0.7)
+    assert float(out["t_final"]) == 0.7

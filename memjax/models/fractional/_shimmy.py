@@ -124,7 +124,8 @@ def _grid(duration, road_dt, save_dt, substeps, min_rate, max_rate, spacing):
     max_rate = 2.0 * n_steps / duration if max_rate is None else max_rate
     n_states = fractional_damper(0.5, 1.0, max_rate=max_rate, min_rate=min_rate,
                                  spacing=spacing).n_states
-    ts = save_dt * np.arange(int(round(duration / save_dt)) + 1)
+    # Clipped: save_dt·k can land one ulp past `duration`, which simulate refuses.
+    ts = np.minimum(save_dt * np.arange(int(round(duration / save_dt)) + 1), duration)
     return shimmy_fractional_system(n_states), ts, n_steps, max_rate
 
 

@@ -188,7 +188,8 @@ def shimmy_batch(
     states, args = jax.vmap(lambda member: _member_run(
         system, {**fixed, **member}, base, stroke_limit, duration, road_dt))(
             {name: jnp.asarray(v) for name, v in batched.items()})
-    ts = save_dt * np.arange(n_save + 1)
+    # Clipped: save_dt·k can land one ulp past `duration`, which simulate_batch refuses.
+    ts = np.minimum(save_dt * np.arange(n_save + 1), duration)
     sol = simulate_batch(system, states, args, t1=duration, ts=ts, steps=road_steps * substeps,
                          save_fn=_sweep_signals, reduction=_SUMMARIES)
     (mean_squares, liftoff), (high, _) = sol.saved
