@@ -1,0 +1,245 @@
+"""The continuous Lyapunov equation ``A P + P Aᵀ + Q = 0`` and the covariance of a linear
+system driven by white noise over a finite horizon from rest.
+
+Stationary covariance. For ``ż = A z + B w`` with white noise ``E w(t) w(s)ᵀ = W δ(t − s)``
+and ``A`` stable, the stationary covariance ``P = ∫₀^∞ e^{As} Q e^{Aᵀs} ds``, ``Q = B W Bᵀ``,
+is the solution of the Lyapunov equation. It is solved directly (no iteration):
+
+- ``"eig"`` (default): Bartels-Stewart in the eigenbasis. With ``A = V Λ V⁻¹`` and
+  ``Q̃ = V⁻¹ Q V⁻ᴴ`` the equation decouples into ``(λ_i + λ̄_j) P̃_ij = −Q̃_ij``, and
+  ``P = V P̃ Vᴴ``: one eigendecomposition and four matrix products, batched under ``vmap``. It
+  needs a diagonalisable ``A`` with a well-conditioned eigenvector matrix (mechanical systems
+  with distinct modes are; :func:`lyapunov_residual` says how well it went).
+- ``"kronecker"``: the vectorised form ``(I ⊗ A + A ⊗ I) vec P = −vec Q``, one LU solve of
+  size ``n²``: robust for any ``A`` without ``λ_i + λ_j = 0``, and cheap for ``n`` up to about 30.
+
+Derivatives by the implicit rule, not through the decomposition: differentiating the equation
+gives ``A dP + dP Aᵀ + (dA P + P dAᵀ + dQ) = 0``, the same Lyapunov equation with another
+right-hand side, solved with the factorisation of the primal. The map ``dQ → dP`` is linear;
+its transpose (reverse mode) is the Lyapunov solve with ``Aᵀ``, which JAX derives from it.
+
+Finite horizon from rest. The covariance at ``t`` of a state started at rest is the Gramian
+``G(t) = ∫₀ᵗ e^{As} Q e^{Aᵀs} ds`` (``Ġ = A G + G Aᵀ + Q``, ``G(0) = 0``). Its time average
+over ``[0, T]`` needs ``S(T) = ∫₀ᵀ G dt = ∫₀ᵀ (T − s) e^{As} Q e^{Aᵀs} ds``. Both come from
+the moments ``M₀(t) = ∫₀ᵗ e^{As} Q e^{Aᵀs} ds`` and ``M₁(t) = ∫₀ᵗ s e^{As} Q e^{Aᵀs} ds``:
+``G = M₀``, ``S = T M₀ − M₁``. On a short interval ``h = T / 2^k`` they are blocks of one
+matrix exponential (Van Loan's construction; a Taylor polynomial, as ``‖A‖ h`` is small),
+
+    exp([[−A, I, 0], [0, −A, Q], [0, 0, Aᵀ]] h) = [[e^{−Ah}, ·, e^{−Ah} S(h)],
+                                                   [0, e^{−Ah}, e^{−Ah} G(h)],
+                                                   [0, 0, e^{Aᵀh}]],
+
+and ``k`` exact doublings ``M₀(2t) = M₀ + Φ M₀ Φᵀ``, ``M₁(2t) = M₁ + Φ (M₁ + t M₀) Φᵀ``,
+``Φ = e^{At}``, ``Φ(2t) = Φ²``, carry them to ``T``. The short first interval keeps
+``e^{−Ah}`` finite for the fast stable modes (a node time constant of milliseconds over 10 s
+would overflow it), and the doublings need neither stability nor invertibility of ``A``: the
+finite-horizon covariance exists for unstable and marginal systems too. It is differentiable by
+JAX as it is (a matrix exponential and products; no iteration).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from memjax.engine import is_concrete
+
+#: Direct methods of :func:`solve_lyapunov`.
+METHODS = ("eig", "kronecker")
+
+
+def check_square(name: str, a) -> None:
+    """Raise `ValueError` unless `a` is a (batch of) square matrices."""
+    shape = np.shape(a)
+    if len(shape) < 2 or shape[-1] != shape[-2]:
+        raise ValueError(f"{name} must be a square matrix (shape (..., n, n); got {shape})")
+
+
+def _eig_solve(vals, vecs, inv, q):
+    """``P`` with ``A P + P Aᵀ + Q = 0`` from ``A = V Λ V⁻¹`` (linear in `q`)."""
+    qt = inv @ q.astype(vecs.dtype) @ jnp.conj(inv).T
+    pt = -qt / (vals[:, None] + jnp.conj(vals)[None, :])
+    return (vecs @ pt @ jnp.conj(vecs).T).real
+
+
+def _kron_solve(a, q):
+    n = a.shape[-1]
+    eye = jnp.eye(n, dtype=a.dtype)
+    op = jnp.kron(eye, a) + jnp.kron(a, eye)
+    # Row-major vec: vec(A P) = (A ⊗ I) vec P, vec(P Aᵀ) = (I ⊗ A) vec P.
+    return jnp.linalg.solve(op, -q.reshape(-1)).reshape(n, n)
+
+
+def _factor(a, method):
+    if method == "eig":
+        vals, vecs = jnp.linalg.eig(a)
+        return vals, vecs, jnp.linalg.inv(vecs)
+    return (a,)
+
+
+def _apply(factors, q, method):
+    if method == "eig":
+        return _eig_solve(*factors, q)
+    return _kron_solve(factors[0], q)
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(2,))
+def _lyap(a, q, method):
+    return _apply(_factor(a, method), q, method)
+
+
+@_lyap.defjvp
+def _lyap_jvp(method, primals, tangents):
+    a, q = primals
+    da, dq = tangents
+    factors = jax.tree.map(jax.lax.stop_gradient, _factor(a, method))
+    p = _apply(factors, q, method)
+    rhs = da @ p + p @ da.T + dq
+    return p, _apply(factors, rhs, method)
+
+
+def solve_lyapunov(a: Float[Array, "... n n"], q: Float[Array, "... n n"], *,
+                   method: str = "eig") -> Float[Array, "... n n"]:
+    """``P`` with ``A P + P Aᵀ + Q = 0`` (the stationary covariance for ``Q = B W Bᵀ``).
+
+    **Arguments:**
+
+    - `a`: ``A``, shape ``(..., n, n)``; leading axes are a batch.
+    - `q`: ``Q``, shape ``(..., n, n)`` (symmetric for a covariance).
+    - `method`: ``"eig"`` or ``"kronecker"`` (see the module docstring).
+
+    **Returns:**
+
+    ``P`` (real), shape of `q`. Differentiable in `a` and `q` by the implicit rule (module
+    docstring). Where ``λ_i + λ_j = 0`` for eigenvalues of ``A`` there is no unique solution;
+    the result is then not finite. Whether ``P`` is a covariance (``A`` stable) is the
+    business of :func:`memjax.studies.spectral.stationary_covariance`, which says so by a
+    status.
+    """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS} (got {method!r})")
+    check_square("a", a)
+    check_square("q", q)
+    if np.shape(q)[-1] != np.shape(a)[-1]:
+        raise ValueError(f"q must have the size of a ({np.shape(a)[-1]}; got shape "
+                         f"{np.shape(q)})")
+    return _solve_batch(jnp.asarray(a, float), jnp.asarray(q, float), method)
+
+
+@functools.partial(jax.jit, static_argnums=(2,))
+def _solve_batch(a, q, method):
+    batch = jnp.broadcast_shapes(a.shape[:-2], q.shape[:-2])
+    a = jnp.broadcast_to(a, batch + a.shape[-2:])
+    q = jnp.broadcast_to(q, batch + q.shape[-2:])
+    fn = lambda a_, q_: _lyap(a_, q_, method)  # noqa: E731
+    for _ in batch:
+        fn = jax.vmap(fn)
+    return fn(a, q)
+
+
+def lyapunov_residual(a, q, p) -> Float[Array, "..."]:
+    """``‖A P + P Aᵀ + Q‖ / (2 ‖A‖ ‖P‖ + ‖Q‖)`` (Frobenius): the relative residual of a
+    solution, about the unit round-off for a well-conditioned solve."""
+    r = a @ p + p @ jnp.swapaxes(a, -1, -2) + q
+
+    def norm(m):
+        return jnp.sqrt(jnp.sum(m**2, axis=(-2, -1)))
+
+    return norm(r) / (2 * norm(a) * norm(p) + norm(q))
+
+
+#: Order of the Taylor polynomial of the first interval's exponential (module docstring).
+TAYLOR_ORDER = 12
+
+
+def _taylor_expm1(m, order=TAYLOR_ORDER):
+    """``exp(m) − I`` by its Taylor polynomial (Horner form), for ``‖m‖`` well below one: there
+    the truncation error ``‖m‖^(order+1)/(order+1)!`` is below the round-off, with no scaling
+    and squaring (the doublings of :func:`horizon_gramians` do that part). Kept without the
+    identity so that the small increment of a short interval does not drown in round-off."""
+    eye = jnp.eye(m.shape[-1], dtype=m.dtype)
+    e = eye
+    for k in range(order, 1, -1):
+        e = eye + (m @ e) / k
+    return m @ e
+
+
+def _short_interval(a, q, h):
+    """``(Φ(h) − I, M₀(h), M₁(h))`` from one Van Loan exponential (module docstring)."""
+    n = a.shape[-1]
+    z, eye = jnp.zeros_like(a), jnp.eye(n, dtype=a.dtype)
+    # Q enters the blocks linearly; scaled to the size of A so that the series converges as
+    # fast as for A alone.
+    scale = jnp.maximum(jnp.max(jnp.abs(q)), jnp.finfo(a.dtype).tiny)
+    big = jnp.block([[-a, eye, z], [z, -a, q / scale], [z, z, a.T]]) * h
+    e = _taylor_expm1(big)
+    step = e[2 * n:, 2 * n:].T  # e^{Ah} − I
+    phi = eye + step
+    g = scale * (phi @ e[n:2 * n, 2 * n:])
+    s = scale * (phi @ e[:n, 2 * n:])
+    return step, g, h * g - s
+
+
+def _spread(e, x):
+    """``Φ X Φᵀ`` for ``Φ = I + E``, without forming ``Φ`` (module docstring)."""
+    ex = e @ x
+    return x + ex + x @ e.T + ex @ e.T
+
+
+def _horizon(a, q, t, doublings):
+    h = t / 2.0**doublings
+    step, m0, m1 = _short_interval(a, q, h)
+
+    def double(carry, _):
+        e, m0, m1, span = carry
+        m1 = m1 + _spread(e, m1 + span * m0)
+        m0 = m0 + _spread(e, m0)
+        return (2.0 * e + e @ e, m0, m1, 2.0 * span), None
+
+    (step, m0, m1, _), _ = jax.lax.scan(double, (step, m0, m1, h), None, length=doublings)
+    return m0, t * m0 - m1, jnp.eye(a.shape[-1], dtype=a.dtype) + step
+
+
+def horizon_gramians(a: Float[Array, "... n n"], q: Float[Array, "... n n"], horizon, *,
+                     doublings: int = 24):
+    """The covariance ``G(T)`` at the horizon ``T`` of ``ż = A z + B w`` started at rest, and
+    ``S(T) = ∫₀ᵀ G(t) dt`` (so ``S/T`` is the time-averaged covariance over ``[0, T]``).
+
+    **Arguments:**
+
+    - `a`, `q`: ``A`` and ``Q = B W Bᵀ``, shapes ``(..., n, n)``.
+    - `horizon`: ``T`` [s], > 0 (may be traced).
+    - `doublings`: ``k``, the first interval is ``h = T / 2^k`` (module docstring). Its
+      exponential is a Taylor polynomial of order :data:`TAYLOR_ORDER`, accurate to round-off
+      while ``‖A‖ h ≤ 0.1``: the default 24 covers ``‖A‖ T`` up to about 10⁶ (the shimmy
+      model over 10 s: about 10⁵).
+
+    **Returns:**
+
+    ``(G(T), S(T), Φ(T))``, each of the shape of `q`, with the transition matrix
+    ``Φ(T) = e^{AT}``. ``A`` need not be stable.
+    """
+    check_square("a", a)
+    check_square("q", q)
+    if not (isinstance(doublings, int) and 0 <= doublings <= 60):
+        raise ValueError(f"doublings must be an integer in 0..60 (got {doublings!r})")
+    t = jnp.asarray(horizon, float)
+    if is_concrete(t) and not np.all(np.isfinite(np.asarray(t)) & (np.asarray(t) > 0)):
+        raise ValueError(f"horizon must be finite and > 0 [s] (got {np.asarray(t).tolist()})")
+    return _horizon_batch(jnp.asarray(a, float), jnp.asarray(q, float), t, doublings)
+
+
+@functools.partial(jax.jit, static_argnums=(3,))
+def _horizon_batch(a, q, t, doublings):
+    batch = jnp.broadcast_shapes(a.shape[:-2], q.shape[:-2], t.shape)
+    a = jnp.broadcast_to(a, batch + a.shape[-2:])
+    q = jnp.broadcast_to(q, batch + q.shape[-2:])
+    t = jnp.broadcast_to(t, batch)
+    fn = lambda a_, q_, t_: _horizon(a_, q_, t_, doublings)  # noqa: E731
+    for _ in batch:
+        fn = jax.vmap(fn)
+    return fn(a, q, t)
