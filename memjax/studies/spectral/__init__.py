@@ -10,9 +10,14 @@
   :class:`SpectralStatus`: exact second moments, with a status where no stationary response
   exists.
 - :func:`iso8608_filter`: the road of eq 80 as an exact shaping filter.
-- :func:`shimmy_state_space`, :func:`shimmy_rms`: the shimmy model on that road.
+- :func:`shimmy_state_space`, :func:`shimmy_rms`, :func:`stroke_rms`: the shimmy model on
+  that road; :func:`spectral_ride_objective`: a sizing objective on the exact RMS for
+  :func:`memjax.studies.size_meminerter`.
 """
 
+from ._design import CONDITIONS as CONDITIONS
+from ._design import PEAK_FACTOR as PEAK_FACTOR
+from ._design import spectral_ride_objective as spectral_ride_objective
 from ._lyapunov import horizon_gramians as horizon_gramians
 from ._lyapunov import lyapunov_residual as lyapunov_residual
 from ._lyapunov import solve_lyapunov as solve_lyapunov
@@ -31,7 +36,9 @@ from ._shimmy import RoadInput as RoadInput
 from ._shimmy import shimmy_initial_state as shimmy_initial_state
 from ._shimmy import shimmy_rms as shimmy_rms
 from ._shimmy import shimmy_road_state_space as shimmy_road_state_space
+from ._shimmy import OUTPUT_SETS as OUTPUT_SETS
 from ._shimmy import shimmy_state_space as shimmy_state_space
+from ._shimmy import stroke_rms as stroke_rms
 from ._shimmy import with_case as with_case
 from ._statespace import StateSpace as StateSpace
 from ._statespace import series as series

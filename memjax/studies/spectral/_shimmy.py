@@ -14,6 +14,8 @@ are derivatives of the model's own equations, not a hand-written input matrix.
 
 from __future__ import annotations
 
+import functools
+
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
@@ -57,8 +59,24 @@ def _inject(args, u):
     return params, RoadInput(q=u[:2], rate=u[2:], speed=road.speed)
 
 
+def _indicators(t, state, args, system):
+    return shimmy.indicator_signals(t, state, args, system=system)
+
+
+def _strokes(t, state, args, system):
+    return shimmy.strokes(args[0], state.x)
+
+
+#: Outputs of :func:`shimmy_state_space`: ``(function, names, states removed)``. The strokes
+#: read the damper nodes, so their neutral positions stay (a zero eigenvalue: the strokes of
+#: the linear model drift, and only their finite-horizon variance exists).
+OUTPUT_SETS = {"indicators": (_indicators, shimmy.INDICATORS, NEUTRAL),
+               "strokes": (_strokes, ("stroke_L", "stroke_R"), ())}
+
+
 @eqx.filter_jit
-def shimmy_state_space(params: shimmy.ShimmyParams, method: str = "integrated") -> StateSpace:
+def shimmy_state_space(params: shimmy.ShimmyParams, method: str = "integrated", *,
+                       outputs: str = "indicators") -> StateSpace:
     """``(A, B, C, D)`` of the shimmy model about straight running at ``params.v``, from the
     road inputs :data:`ROAD_INPUTS` to the indicators of Tables 4-5 (module docstring).
 
@@ -67,34 +85,40 @@ def shimmy_state_space(params: shimmy.ShimmyParams, method: str = "integrated") 
     - `params`: :class:`memjax.models.shimmy.ShimmyParams` (may carry traced leaves).
     - `method`: ``"integrated"`` or ``"classical"``: the same linear system (the methods
       differ by ``½ Ḃ ẋ``, which has no linear part at rest).
+    - `outputs`: ``"indicators"`` (the nine of Tables 4-5; 18 states, the node positions
+      removed) or ``"strokes"`` (the mem-inerter strokes of eq 70; all 20 states).
 
     **Returns:**
 
-    A :class:`StateSpace` with 18 states, 4 inputs and 9 outputs.
+    A :class:`StateSpace` with 4 inputs.
     """
+    if outputs not in OUTPUT_SETS:
+        raise ValueError(f"outputs must be one of {sorted(OUTPUT_SETS)} (got {outputs!r})")
+    fn, names, drop = OUTPUT_SETS[outputs]
     system = shimmy.system_for(method)
     zero = jnp.zeros(2, jnp.result_type(params.v, float))
     args = (params, RoadInput(q=zero, rate=zero, speed=params.v))
-
-    def outputs(t, state, args_):
-        return shimmy.indicator_signals(t, state, args_, system=system)
-
     return state_space(system, args, inject=_inject, input_names=ROAD_INPUTS,
-                       outputs=outputs, output_names=shimmy.INDICATORS, drop=NEUTRAL)
+                       outputs=functools.partial(fn, system=system), output_names=names,
+                       drop=drop)
 
 
 def shimmy_road_state_space(params: shimmy.ShimmyParams, road_class="B", *, gq=None,
-                            method: str = "integrated") -> StateSpace:
+                            method: str = "integrated",
+                            outputs: str = "indicators") -> StateSpace:
     """:func:`shimmy_state_space` driven through the road filter of eq 80
-    (:func:`~memjax.studies.spectral.road_filter_for`): unit white noise in, indicators out."""
-    return series(shimmy_state_space(params, method), road_filter_for(params, road_class, gq))
+    (:func:`~memjax.studies.spectral.road_filter_for`): unit white noise in, `outputs` out."""
+    return series(shimmy_state_space(params, method, outputs=outputs),
+                  road_filter_for(params, road_class, gq))
 
 
 def shimmy_initial_state(params: shimmy.ShimmyParams, ss: StateSpace):
     """The time-domain runs' initial state (``params.initial_coordinates()``: the initial
     shimmy angles) in the states of `ss` (road filter at rest)."""
     x0, v0, aux0 = params.initial_coordinates()
-    z = jnp.delete(jnp.concatenate([x0, v0, aux0]), np.asarray(NEUTRAL))
+    z = jnp.concatenate([x0, v0, aux0])
+    if ss.state_names[6] != "z_s1":  # the node positions were removed
+        z = jnp.delete(z, np.asarray(NEUTRAL))
     return jnp.concatenate([z, jnp.zeros(ss.n_states - z.shape[0], z.dtype)])
 
 
@@ -132,3 +156,11 @@ def with_case(case: dict, base: shimmy.ShimmyParams | None = None) -> shimmy.Shi
     return eqx.tree_at(lambda p: (p.v, p.m_b), base,
                        (jnp.asarray(case["v"], float),
                         jnp.asarray(shimmy.SPRUNG_MASS[case["load"]], float)))
+
+
+def stroke_rms(params: shimmy.ShimmyParams, road_class="B", *, gq=None, horizon=10.0):
+    """RMS of the two mem-inerter strokes (eq 70) at the time `horizon` [s] after a start at
+    rest: ``(left, right)`` [m]. The linear strokes have no stationary value (their damper
+    nodes have no restoring force), so only a horizon is meaningful."""
+    ss = shimmy_road_state_space(params, road_class, gq=gq, outputs="strokes")
+    return horizon_covariance(ss, 1.0, horizon, average=False).rms
