@@ -13,6 +13,8 @@
 - :func:`shimmy_state_space`, :func:`shimmy_rms`, :func:`stroke_rms`: the shimmy model on
   that road; :func:`spectral_ride_objective`: a sizing objective on the exact RMS for
   :func:`memjax.studies.size_meminerter`.
+- :func:`exact_table5`, :func:`parallel_damper_scan`, :func:`gap_split`, :func:`fit_table5`:
+  the paper's Table 5 in exact linear form, and a fit of its unstated values.
 """
 
 from ._design import CONDITIONS as CONDITIONS
@@ -40,6 +42,11 @@ from ._shimmy import OUTPUT_SETS as OUTPUT_SETS
 from ._shimmy import shimmy_state_space as shimmy_state_space
 from ._shimmy import stroke_rms as stroke_rms
 from ._shimmy import with_case as with_case
+from ._table5 import FIT_START as FIT_START
+from ._table5 import exact_table5 as exact_table5
+from ._table5 import fit_table5 as fit_table5
+from ._table5 import gap_split as gap_split
+from ._table5 import parallel_damper_scan as parallel_damper_scan
 from ._statespace import StateSpace as StateSpace
 from ._statespace import series as series
 from ._statespace import state_space as state_space

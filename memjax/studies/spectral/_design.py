@@ -21,7 +21,8 @@ import numpy as np
 from memjax.elements import FluidMemInerter
 from memjax.models import shimmy
 
-from ._shimmy import shimmy_rms, stroke_rms
+from ._lyapunov import horizon_gramians
+from ._shimmy import shimmy_initial_state, shimmy_rms, shimmy_road_state_space, stroke_rms
 
 #: Condition names :func:`spectral_ride_objective` understands.
 CONDITIONS = ("load", "m_b", "speed", "road_class", "gq")
@@ -116,8 +117,21 @@ def spectral_ride_objective(
     def _evaluate(device):
         def one(m, v, g):
             p = eqx.tree_at(lambda p_: (p_.m_b, p_.v, p_.meminerter), base, (m, v, device))
-            cov = shimmy_rms(p, gq=g, horizon=horizon)
-            return cov.rms[k], cov.status, jnp.max(stroke_rms(p, gq=g, horizon=stroke_horizon))
+            if horizon is None:
+                cov = shimmy_rms(p, gq=g)
+                stroke = jnp.max(stroke_rms(p, gq=g, horizon=stroke_horizon))
+                return cov.rms[k], cov.status, stroke
+            # One state space (all 20 states) for the indicator and the strokes, one Gramian
+            # pass for the noise and one for the initial shimmy.
+            ss = shimmy_road_state_space(p, gq=g, outputs="all")
+            t = jnp.asarray(horizon, float)
+            gram, s, _ = horizon_gramians(ss.A, ss.B @ ss.B.T, t)
+            z0 = shimmy_initial_state(p, ss)
+            gram0, _, _ = horizon_gramians(ss.A, jnp.outer(z0, z0), t)
+            c = ss.C
+            ms = c[k] @ (s + gram0) @ c[k] / t
+            strokes = jnp.sqrt(jnp.diagonal(c[-2:] @ gram @ c[-2:].T))
+            return jnp.sqrt(ms), jnp.zeros((), jnp.int32), jnp.max(strokes)
 
         values, status, strokes = jax.vmap(one)(m_b, speed, gq)
         j = jnp.where(jnp.all(status == 0), jnp.sum(jnp.asarray(weights) * values), jnp.inf)

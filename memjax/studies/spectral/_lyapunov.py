@@ -153,7 +153,7 @@ def lyapunov_residual(a, q, p) -> Float[Array, "..."]:
 
 
 #: Order of the Taylor polynomial of the first interval's exponential (module docstring).
-TAYLOR_ORDER = 12
+TAYLOR_ORDER = 8
 
 
 def _taylor_expm1(m, order=TAYLOR_ORDER):
@@ -215,8 +215,8 @@ def horizon_gramians(a: Float[Array, "... n n"], q: Float[Array, "... n n"], hor
     - `horizon`: ``T`` [s], > 0 (may be traced).
     - `doublings`: ``k``, the first interval is ``h = T / 2^k`` (module docstring). Its
       exponential is a Taylor polynomial of order :data:`TAYLOR_ORDER`, accurate to round-off
-      while ``‖A‖ h ≤ 0.1``: the default 24 covers ``‖A‖ T`` up to about 10⁶ (the shimmy
-      model over 10 s: about 10⁵).
+      while ``‖A‖ h ≤ 0.05`` (truncation ``0.05⁹/9! ≈ 5e-18``): the default 24 covers
+      ``‖A‖ T`` up to about 8·10⁵ (the shimmy model over 10 s: about 10⁵).
 
     **Returns:**
 

@@ -67,11 +67,18 @@ def _strokes(t, state, args, system):
     return shimmy.strokes(args[0], state.x)
 
 
+def _all(t, state, args, system):
+    return jnp.concatenate([_indicators(t, state, args, system),
+                            _strokes(t, state, args, system)])
+
+
 #: Outputs of :func:`shimmy_state_space`: ``(function, names, states removed)``. The strokes
 #: read the damper nodes, so their neutral positions stay (a zero eigenvalue: the strokes of
 #: the linear model drift, and only their finite-horizon variance exists).
+STROKES = ("stroke_L", "stroke_R")
 OUTPUT_SETS = {"indicators": (_indicators, shimmy.INDICATORS, NEUTRAL),
-               "strokes": (_strokes, ("stroke_L", "stroke_R"), ())}
+               "strokes": (_strokes, STROKES, ()),
+               "all": (_all, shimmy.INDICATORS + STROKES, ())}
 
 
 @eqx.filter_jit
@@ -86,7 +93,8 @@ def shimmy_state_space(params: shimmy.ShimmyParams, method: str = "integrated", 
     - `method`: ``"integrated"`` or ``"classical"``: the same linear system (the methods
       differ by ``½ Ḃ ẋ``, which has no linear part at rest).
     - `outputs`: ``"indicators"`` (the nine of Tables 4-5; 18 states, the node positions
-      removed) or ``"strokes"`` (the mem-inerter strokes of eq 70; all 20 states).
+      removed), ``"strokes"`` (the mem-inerter strokes of eq 70; all 20 states) or ``"all"``
+      (both; 20 states: for finite horizons only, as the node positions are marginal).
 
     **Returns:**
 
