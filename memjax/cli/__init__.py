@@ -1,5 +1,5 @@
 """The ``memjax`` command line: ``memjax reproduce``, ``memjax calibrate``, ``memjax sweep``,
-``memjax stability``, ``memjax demo``.
+``memjax stability``, ``memjax spectral``, ``memjax demo``.
 
 Every user mistake ends with one line naming the parameter and what it must be, and exit
 code 2, before anything is computed; nothing is shown as a Python traceback.
@@ -16,7 +16,7 @@ import os
 import sys
 from pathlib import Path
 
-from . import _stability, _sweep
+from . import _spectral, _stability, _sweep
 from ._args import UsageError, output_folder, positive_int
 from ._commands import calibrate, demo, reproduce
 
@@ -26,7 +26,8 @@ DESCRIPTION = (
     "Figures 8 and 10 beside the paper's values; 'memjax calibrate' fits the unstated pulse "
     "parameters to Table 4; 'memjax sweep' runs a sweep of the shimmy model described by a "
     "TOML file; 'memjax stability' gives the shimmy model's modes, stability maps and "
-    "critical speeds; 'memjax demo' runs the Figure 4 system by both methods.")
+    "critical speeds; 'memjax spectral' gives its transfer functions, PSDs and exact linear "
+    "Table 5 on the random road; 'memjax demo' runs the Figure 4 system by both methods.")
 
 #: Where the command caches compiled programs unless ``MEMJAX_CACHE_DIR`` says otherwise.
 DEFAULT_CACHE_DIR = "~/.cache/memjax/jax"
@@ -96,6 +97,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="optional output folder for a PNG of the responses")
     p.set_defaults(func=demo)
     _stability.add_parser(sub)
+    _spectral.add_parser(sub)
     _sweep.add_parser(sub)
     return parser
 

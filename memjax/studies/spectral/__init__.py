@@ -14,7 +14,8 @@
   that road; :func:`spectral_ride_objective`: a sizing objective on the exact RMS for
   :func:`memjax.studies.size_meminerter`.
 - :func:`exact_table5`, :func:`parallel_damper_scan`, :func:`gap_split`, :func:`fit_table5`:
-  the paper's Table 5 in exact linear form, and a fit of its unstated values.
+  the paper's Table 5 in exact linear form, and a fit of its unstated values;
+  :func:`spectral_report`: all of ``memjax spectral`` as files.
 """
 
 from ._design import CONDITIONS as CONDITIONS
@@ -23,6 +24,8 @@ from ._design import spectral_ride_objective as spectral_ride_objective
 from ._lyapunov import horizon_gramians as horizon_gramians
 from ._lyapunov import lyapunov_residual as lyapunov_residual
 from ._lyapunov import solve_lyapunov as solve_lyapunov
+from ._report import spectral_report as spectral_report
+from ._report import table5_markdown as table5_markdown
 from ._response import STATUS_MESSAGES as STATUS_MESSAGES
 from ._response import Covariance as Covariance
 from ._response import SpectralStatus as SpectralStatus

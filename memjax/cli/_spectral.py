@@ -1,0 +1,70 @@
+"""``memjax spectral``: transfer functions, PSDs and the exact linear Table 5 of the shimmy model
+on the random road of eq 80 (memjax.studies.spectral)."""
+
+from __future__ import annotations
+
+import sys
+
+from ._args import output_folder
+
+
+def add_parser(subparsers):
+    """Add the ``spectral`` subcommand to an ``argparse`` subparsers object."""
+    p = subparsers.add_parser("spectral", help="transfer functions, PSDs and the exact "
+                              "linear Table 5 of the shimmy model")
+    p.add_argument("--out", default="spectral_out", type=output_folder,
+                   help="output folder, created if missing (default: %(default)s)")
+    p.add_argument("--speed", type=float, default=20.0,
+                   help="speed of the plots [m/s], 0 < v <= 150 (default: %(default)s)")
+    p.add_argument("--load", default="none", help="none, half or full (default: %(default)s)")
+    p.add_argument("--road-class", default="B", help="ISO 8608 class A-H of the PSD plot "
+                   "(default: %(default)s)")
+    p.add_argument("--c-p", type=float, default=0.0, help="parallel suspension damper of the "
+                   "plots [N·s/m], >= 0 (default: %(default)s)")
+    p.add_argument("--fit", action="store_true", help="also fit c_p, the road's G_q factor, "
+                   "k_t and the initial shimmy to Table 5 (minutes)")
+    p.add_argument("--monte-carlo", type=int, default=0, metavar="SEEDS",
+                   help="also run the nonlinear model on SEEDS road seeds per case, 0-64 "
+                   "(default: %(default)s; minutes)")
+    p.set_defaults(func=run)
+    return p
+
+
+def _check(args) -> str | None:
+    from ..models import shimmy
+
+    if not 0.0 < args.speed <= 150.0:
+        return f"--speed must satisfy 0 < v <= 150 m/s (got {args.speed})"
+    if args.load not in shimmy.SPRUNG_MASS:
+        return f"--load must be one of {', '.join(shimmy.SPRUNG_MASS)} (got {args.load!r})"
+    if args.road_class not in shimmy.ISO8608_GQ:
+        return f"--road-class must be one of {', '.join(shimmy.ISO8608_GQ)} (got " \
+               f"{args.road_class!r})"
+    if not 0 <= args.monte_carlo <= 64:
+        return f"--monte-carlo must be in 0..64 seeds (got {args.monte_carlo})"
+    if not 0.0 <= args.c_p < float("inf"):
+        return f"--c-p must be finite and >= 0 N·s/m (got {args.c_p})"
+    return None
+
+
+def run(args) -> int:
+    """Run the report; bad input gives one line on stderr and exit code 2."""
+    problem = _check(args)
+    if problem is not None:
+        print(f"memjax spectral: {problem}", file=sys.stderr)
+        return 2
+    from ..models import shimmy
+    from ..studies.spectral import spectral_report
+
+    params = shimmy.ShimmyParams.for_load(args.load, v=args.speed, c_p=args.c_p)
+    rep = spectral_report(args.out, params=params, road_class=args.road_class, fit=args.fit,
+                          monte_carlo_seeds=args.monte_carlo)
+    for case, row in rep["table5"].items():
+        print(f"case {case}: {row['status']}; 10-s BA RMS {row['horizon']['BA']:.4g} m/s² "
+              f"(paper {row['paper']['BA']:.4g})")
+    print(f"c_p scan: {rep['c_p_scan']['ms_per_value_all_cases']:.2f} ms per value (four cases)")
+    if args.fit:
+        f = rep["fit"]
+        print(f"fit to Table 5: {f['values']} (mean log² residual {f['loss']:.4f})")
+    print(f"wrote transfer_functions.png, psd.png, table5_exact.json/.md into {args.out}")
+    return 0
