@@ -332,3 +332,15 @@ def test_quarter_car_monte_carlo_agrees_and_error_shrinks():
                for n in sizes]
         slope = np.polyfit(np.log(sizes), np.log(err), 1)[0]
         assert -0.7 < slope < -0.3, (QUARTER_OUTPUTS[j], slope, err)
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize("kwargs, needle", [
+    (dict(conditions={"seed": [0, 1]}), "unknown conditions"),
+    (dict(conditions={"speed": [10.0, 20.0]}, weights=[1.0]), "weights must have shape"),
+    (dict(conditions={"speed": 20.0}, horizon=-1.0), "horizon must be None"),
+    (dict(conditions={"speed": 20.0}, indicator="BX"), "indicator must be one of"),
+])
+def test_bad_spectral_objective(kwargs, needle):
+    with pytest.raises(ValueError, match=needle):
+        spectral.spectral_ride_objective(**kwargs)

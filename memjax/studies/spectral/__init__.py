@@ -44,7 +44,6 @@ from ._shimmy import shimmy_road_state_space as shimmy_road_state_space
 from ._shimmy import OUTPUT_SETS as OUTPUT_SETS
 from ._shimmy import shimmy_state_space as shimmy_state_space
 from ._shimmy import stroke_rms as stroke_rms
-from ._shimmy import with_case as with_case
 from ._table5 import FIT_START as FIT_START
 from ._table5 import exact_table5 as exact_table5
 from ._table5 import fit_table5 as fit_table5

@@ -29,7 +29,7 @@ def _plots(out, params, road_class, freq):
     omega = 2 * np.pi * freq
     ss = shimmy_state_space(params)
     h = np.asarray(frequency_response(ss, omega))[:, :, 0]  # from q_L
-    fig = Figure(figsize=(9, 6))
+    fig = Figure(figsize=(9, 6), layout="constrained")
     ax_mag, ax_phase = fig.subplots(2, 1, sharex=True)
     for name in PLOTTED:
         i = ss.output_names.index(name)
@@ -46,11 +46,11 @@ def _plots(out, params, road_class, freq):
     road = shimmy_road_state_space(params, road_class)
     # One-sided PSD per Hz of unit white noise through the filter: 4π × two-sided per rad/s.
     psd = np.asarray(output_psd(road, omega, 1 / (2 * np.pi))) * 4 * np.pi
-    fig = Figure(figsize=(9, 4))
+    fig = Figure(figsize=(9, 4), layout="constrained")
     ax = fig.subplots()
     for name in PLOTTED:
         i = road.output_names.index(name)
-        ax.loglog(freq, psd[:, i], label=f"{name} [{UNITS[name]}²/Hz]")
+        ax.loglog(freq, psd[:, i], label=f"{name} [({UNITS[name]})²/Hz]")
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("one-sided PSD")
     ax.set_title(f"Indicator PSDs on an ISO 8608 class {road_class} road (eq 80)")

@@ -157,15 +157,6 @@ def shimmy_rms(params: shimmy.ShimmyParams, road_class="B", *, gq=None, horizon=
     return horizon_covariance(ss, 1.0, horizon, initial_state=z0)
 
 
-def with_case(case: dict, base: shimmy.ShimmyParams | None = None) -> shimmy.ShimmyParams:
-    """`base` (default :class:`~memjax.models.shimmy.ShimmyParams`) at the speed and load of a
-    Table 5 case (:data:`memjax.models.shimmy.TABLE5_CASES`)."""
-    base = shimmy.ShimmyParams() if base is None else base
-    return eqx.tree_at(lambda p: (p.v, p.m_b), base,
-                       (jnp.asarray(case["v"], float),
-                        jnp.asarray(shimmy.SPRUNG_MASS[case["load"]], float)))
-
-
 def stroke_rms(params: shimmy.ShimmyParams, road_class="B", *, gq=None, horizon=10.0):
     """RMS of the two mem-inerter strokes (eq 70) at the time `horizon` [s] after a start at
     rest: ``(left, right)`` [m]. The linear strokes have no stationary value (their damper
