@@ -216,7 +216,7 @@ def horizon_gramians(a: Float[Array, "... n n"], q: Float[Array, "... n n"], hor
     - `doublings`: ``k``, the first interval is ``h = T / 2^k`` (module docstring). Its
       exponential is a Taylor polynomial of order :data:`TAYLOR_ORDER`, accurate to round-off
       while ``‖A‖ h ≤ 0.05`` (truncation ``0.05⁹/9! ≈ 5e-18``): the default 24 covers
-      ``‖A‖ T`` up to about 8·10⁵ (the shimmy model over 10 s: about 10⁵).
+      ``‖A‖ T`` up to about 8·10⁵.
 
     **Returns:**
 
