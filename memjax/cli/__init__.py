@@ -1,5 +1,5 @@
 """The ``memjax`` command line: ``memjax reproduce``, ``memjax calibrate``, ``memjax sweep``,
-``memjax stability``, ``memjax demo``.
+``memjax stability``, ``memjax spectral``, ``memjax demo``.
 
 Every user mistake ends with one line naming the parameter and what it must be, and exit
 code 2, before anything is computed or created (output folders are made only once every
@@ -19,7 +19,7 @@ import os
 import sys
 from pathlib import Path
 
-from . import _stability, _sweep
+from . import _spectral, _stability, _sweep
 from ._args import UsageError, bounded_int, planned_folder
 from ._commands import calibrate, demo, reproduce
 
@@ -29,7 +29,8 @@ DESCRIPTION = (
     "Figures 8 and 10 beside the paper's values; 'memjax calibrate' fits the unstated pulse "
     "parameters to Table 4; 'memjax sweep' runs a sweep of the shimmy model described by a "
     "TOML file; 'memjax stability' gives the shimmy model's modes, stability maps and "
-    "critical speeds; 'memjax demo' runs the Figure 4 system by both methods.")
+    "critical speeds; 'memjax spectral' gives its transfer functions, PSDs and exact linear "
+    "Table 5 on the random road; 'memjax demo' runs the Figure 4 system by both methods.")
 
 #: Largest ``memjax calibrate --steps``: each step is one gradient of every Table 4 run.
 CALIBRATE_MAX_STEPS = 10_000
@@ -118,6 +119,7 @@ def _parser() -> argparse.ArgumentParser:
                    "missing")
     p.set_defaults(func=demo)
     _stability.add_parser(sub)
+    _spectral.add_parser(sub)
     _sweep.add_parser(sub)
     return parser
 
