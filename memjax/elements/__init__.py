@@ -10,6 +10,7 @@ from ._fast_l1 import l1_fast_relaxation as l1_fast_relaxation
 from ._fractional import AbstractFractionalElement as AbstractFractionalElement
 from ._fractional import FractionalMemDamper as FractionalMemDamper
 from ._fractional import FractionalMemSpring as FractionalMemSpring
+from ._learned import SplineMemInerter as SplineMemInerter
 from ._memdamper import AbstractMemDamper as AbstractMemDamper
 from ._memdamper import LinearDamper as LinearDamper
 from ._memdamper import TaperedMemDamper as TaperedMemDamper
