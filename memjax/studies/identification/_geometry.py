@@ -99,3 +99,45 @@ def geometry_jacobian(programme: Programme, measured, *, names=ASKED,
     theta = jnp.log(jnp.stack([jnp.asarray(getattr(base, n), float) for n in names]))
     fn = _residual_fn(programme, names, base)
     return eqx.filter_jit(jax.jacfwd(fn))(theta, (measured, signal_scale(measured)))
+
+
+def coverage(programme: Programme, true: FluidMemInerter, noise: float, realisations: int,
+             key, *, names=IDENTIFIABLE, start=None, level_z: float = Z95) -> dict:
+    """Coverage of the Gauss-Newton intervals over noise realisations: the histories of
+    `true` with `realisations` independent noise draws, each fitted (one batched fit under
+    ``jax.vmap``), and the fraction whose interval holds the true value.
+
+    **Arguments:**
+
+    - `programme`, `true`: the records and the true device.
+    - `noise`: relative noise level (see ``memjax.models.rig.measure``), > 0.
+    - `realisations`: number of noise draws, >= 1.
+    - `key`: ``jax.random`` key of the draws.
+    - `names`, `start`: as for :func:`fit_geometry` (`true` is the base).
+    - `level_z`: interval half-width in standard errors (default the 95 % quantile).
+
+    **Returns:**
+
+    ``{"covered": (p,) fraction per parameter, "converged": fraction of the fits that
+    converged, "estimates": (n, p) fitted values, "low", "high": (n, p) intervals}``.
+    """
+    from ...models.rig import measure
+
+    if not (np.isfinite(noise) and noise > 0):
+        raise ValueError(f"noise must be finite and > 0 (got {noise!r})")
+    if not (isinstance(realisations, int) and realisations >= 1):
+        raise ValueError(f"realisations must be an integer >= 1 (got {realisations!r})")
+    names = tuple(names)
+    clean = programme.simulate(true)
+    keys = jax.random.split(key, realisations)
+    measured = jax.vmap(lambda k: measure(clean, noise, k))(keys)
+    start = [getattr(true, n) for n in names] if start is None else start
+    fits = jax.vmap(lambda m: fit_geometry(programme, m, names=names, base=true,
+                                           start=start))(measured)
+    low, high = intervals(fits, level_z)
+    truth = jnp.stack([jnp.asarray(getattr(true, n), float) for n in names])
+    inside = (low <= truth) & (truth <= high) & fits.converged[:, None]
+    return {"covered": np.asarray(jnp.mean(inside, axis=0)),
+            "converged": float(jnp.mean(fits.converged)),
+            "estimates": np.asarray(jnp.exp(fits.theta)), "low": np.asarray(low),
+            "high": np.asarray(high)}
