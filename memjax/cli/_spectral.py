@@ -33,15 +33,11 @@ def add_parser(subparsers):
 def _check(args) -> str | None:
     from ..models import shimmy
 
-    if not 0.0 < args.speed <= 150.0:
-        return f"--speed must satisfy 0 < v <= 150 m/s (got {args.speed})"
     if args.load not in shimmy.SPRUNG_MASS:
         return f"--load must be one of {', '.join(shimmy.SPRUNG_MASS)} (got {args.load!r})"
     if args.road_class not in shimmy.ISO8608_GQ:
         return f"--road-class must be one of {', '.join(shimmy.ISO8608_GQ)} (got " \
                f"{args.road_class!r})"
-    if not 0 <= args.monte_carlo <= 64:
-        return f"--monte-carlo must be in 0..64 seeds (got {args.monte_carlo})"
     if not 0.0 <= args.c_p < float("inf"):
         return f"--c-p must be finite and >= 0 N·s/m (got {args.c_p})"
     return None

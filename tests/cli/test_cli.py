@@ -47,8 +47,9 @@ def test_help_has_no_restructuredtext_markup():
     assert "``" not in out.stdout and ":func:" not in out.stdout
 
 
-def test_nested_output_folder_is_created(tmp_path):
-    from memjax.cli._args import output_folder
+def test_nested_output_folder_is_checked_then_created(tmp_path):
+    from memjax.cli._args import make_folder, planned_folder
 
-    path = output_folder(str(tmp_path / "a" / "b" / "c"))
-    assert path.is_dir()
+    path = planned_folder(str(tmp_path / "a" / "b" / "c"))
+    assert not (tmp_path / "a").exists()  # checked without creating anything
+    assert make_folder(path).is_dir()
