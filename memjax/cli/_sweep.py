@@ -70,7 +70,7 @@ TOP_KEYS = ("duration", "chunk_size", "store", "netcdf", "csv", "shard", "grid",
 #: Units of the outputs of memjax.models.shimmy.shimmy_member, for the CSV header.
 OUTPUT_UNITS = {"BA": "m/s^2", "SWS_L": "m", "SWS_R": "m", "DTL_L": "kN", "DTL_R": "kN",
                 "theta1": "rad", "theta2": "rad", "theta3": "rad", "BRAA": "rad/s^2",
-                "peak_stroke": "m", "liftoff_L": "-", "liftoff_R": "-", "t_final": "s",
+                "peak_stroke": "m", "lowest_stroke": "m", "liftoff_L": "-", "liftoff_R": "-", "t_final": "s",
                 "status": "-", "failed": "-"}
 #: ShimmyParams fields that [params] may not set: the modules (the mem-inerter geometry is a
 #: grid key) and the horizon (the top-level `duration`).

@@ -13,7 +13,7 @@ import xarray as xr
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "shimmy_sweep.toml"
 OUTPUTS = ("BA", "SWS_L", "SWS_R", "DTL_L", "DTL_R", "theta1", "theta2", "theta3", "BRAA",
-           "peak_stroke", "liftoff_L", "liftoff_R", "t_final", "status", "failed")
+           "peak_stroke", "lowest_stroke", "liftoff_L", "liftoff_R", "t_final", "status", "failed")
 
 
 def test_example_runs_and_writes_both_files(tmp_path, memjax_cli):

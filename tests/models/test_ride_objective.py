@@ -28,7 +28,10 @@ def test_objective_is_the_weighted_sum_of_separate_runs():
     assert all(int(r["status"]) == 0 for r in runs)
     np.testing.assert_allclose(j, sum(w * float(r["BA"]) for w, r in zip(WEIGHTS, runs)),
                                rtol=1e-12)
-    np.testing.assert_allclose(peak, max(float(r["peak_stroke"]) for r in runs), rtol=1e-12)
+    # The largest |stroke| of all runs: both ends of the domain count.
+    np.testing.assert_allclose(
+        peak, max(max(float(r["peak_stroke"]), -float(r["lowest_stroke"])) for r in runs),
+        rtol=1e-12)
     assert float(j) > 0 and 0 < float(peak) < float(DEVICE.max_stroke)
 
 

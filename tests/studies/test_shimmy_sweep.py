@@ -29,6 +29,7 @@ from memjax.models.shimmy import (
     ShimmyParams,
     indicator_values,
     liftoff_fraction,
+    lowest_stroke,
     peak_stroke,
     random_road,
     road_class_gq,
@@ -37,7 +38,8 @@ from memjax.models.shimmy import (
 )
 from memjax.studies import Cases, Grid, normalized_sensitivities, run_sweep, value_and_gradient
 
-OUTPUTS = INDICATORS + ("peak_stroke", "liftoff_L", "liftoff_R", "t_final", "status")
+OUTPUTS = INDICATORS + ("peak_stroke", "lowest_stroke", "liftoff_L", "liftoff_R", "t_final",
+                        "status")
 STROKE_CODES = (Status.FIRST_CONSTRAINT, Status.FIRST_CONSTRAINT + 1)  # left, right
 
 # Module-level function objects: run_sweep hashes fn by identity, so every sweep of SHORT with
@@ -116,6 +118,7 @@ def test_reduction_equals_one_full_run(case, rtol):
     expected = {k: float(v) for k, v in
                 indicator_values(sol, params, road, "rms", window=window).items()}
     expected["peak_stroke"] = float(np.max(peak_stroke(sol, params, window)))
+    expected["lowest_stroke"] = float(np.min(lowest_stroke(sol, params, window)))
     expected["liftoff_L"], expected["liftoff_R"] = map(
         float, liftoff_fraction(sol, params, road, window))
     for name, value in expected.items():

@@ -30,7 +30,9 @@ def ride_objective(
 
     ``J`` is ``Σ_k w_k · RMS(BA)_k``, the weighted RMS body acceleration [m/s²] of the runs of
     :func:`~memjax.models.shimmy.shimmy_member` at the conditions ``k`` with the candidate
-    device's geometry, and ``peak_stroke`` [m] the largest mem-inerter stroke of all of them.
+    device's geometry, and ``peak_stroke`` [m] the largest |stroke| of the mem-inerters of all of
+    them, ``max(peak_stroke, −lowest_stroke)`` of the runs: the sizing's stroke constraint
+    ``peak_stroke < w/2 − margin`` then keeps both ends of the domain −w/2 < x < w/2.
     A design with a run that stopped (status != 0: it left the model's domain, e.g. reached
     the stroke limit) gets ``J = inf``, since a stopped run's summaries cover only its valid
     window.
@@ -78,6 +80,6 @@ def ride_objective(
                                for name in FluidMemInerter.GEOMETRY}}
         out = shimmy_batch(members, **options)
         j = jnp.where(jnp.all(out["status"] == 0), jnp.sum(weights * out["BA"]), jnp.inf)
-        return j, jnp.max(out["peak_stroke"])
+        return j, jnp.maximum(jnp.max(out["peak_stroke"]), -jnp.min(out["lowest_stroke"]))
 
     return objective

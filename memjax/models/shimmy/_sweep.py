@@ -192,9 +192,10 @@ def shimmy_batch(
     ts = np.minimum(save_dt * np.arange(n_save + 1), duration)
     sol = simulate_batch(system, states, args, t1=duration, ts=ts, steps=road_steps * substeps,
                          save_fn=_sweep_signals, reduction=_SUMMARIES)
-    (mean_squares, liftoff), (high, _) = sol.saved
+    (mean_squares, liftoff), (high, low) = sol.saved
     out = {name: jnp.sqrt(mean_squares[:, i]) for i, name in enumerate(INDICATORS)}
-    out.update(peak_stroke=jnp.max(high, axis=-1), liftoff_L=liftoff[:, 0],
+    out.update(peak_stroke=jnp.max(high, axis=-1), lowest_stroke=jnp.min(low, axis=-1),
+               liftoff_L=liftoff[:, 0],
                liftoff_R=liftoff[:, 1], t_final=sol.t_final, status=sol.status)
     return out
 
@@ -251,8 +252,8 @@ def shimmy_member(
     ``{name: scalar}``: the RMS of each of :data:`~memjax.models.shimmy.INDICATORS` (``BA`` [m/s²],
     ``SWS_L``, ``SWS_R`` [m], ``DTL_L``, ``DTL_R`` [kN], ``theta1``, ``theta2``, ``theta3``
     [rad], ``BRAA`` [rad/s²]; definitions in :func:`memjax.models.shimmy.time_series`, samples
-    ``0, save_dt, ..., duration``), ``peak_stroke`` (largest mem-inerter stroke of either side
-    [m]), ``liftoff_L``, ``liftoff_R`` (fraction of the samples with no tire load, ``F_zi ≤ 0``),
+    ``0, save_dt, ..., duration``), ``peak_stroke`` and ``lowest_stroke`` (largest and smallest
+    mem-inerter stroke of either side [m]: the domain has two ends), ``liftoff_L``, ``liftoff_R`` (fraction of the samples with no tire load, ``F_zi ≤ 0``),
     ``t_final`` (end of the run [s]) and ``status`` (0 ok; otherwise the first failure, e.g.
     the stroke constraint ``−w/2 < x < w/2``; then only the samples of the run's valid window count,
     those before the first one outside the model's domain).
@@ -286,6 +287,6 @@ shimmy_member = SweepMember(
     shimmy_member, batched=shimmy_batch,
     units={"BA": "m/s^2", "SWS_L": "m", "SWS_R": "m", "DTL_L": "kN", "DTL_R": "kN",
            "theta1": "rad", "theta2": "rad", "theta3": "rad", "BRAA": "rad/s^2",
-           "peak_stroke": "m", "liftoff_L": "1 (fraction of samples)",
+           "peak_stroke": "m", "lowest_stroke": "m", "liftoff_L": "1 (fraction of samples)",
            "liftoff_R": "1 (fraction of samples)", "t_final": "s"},
     status_messages=status_messages(STROKE_CONSTRAINTS))
