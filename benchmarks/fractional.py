@@ -1,4 +1,4 @@
-"""Benchmark of the fractional-order machinery (issue 18), written to ``fractional.json``.
+"""Benchmark of the fractional-order machinery, written to ``fractional.json``.
 
 1. ``ᶜD^α y = −y``, ``y(0) = 1`` on [0, 10] for α = 0.3, 0.5, 0.7, 0.9, N = 10⁴ equal steps:
    the exact-history L1 scheme (:func:`memjax.elements.l1_relaxation`, O(N²)); the fast L1

@@ -59,7 +59,7 @@ from .engine import simulate as simulate  # noqa: E402
 from .engine import simulate_batch as simulate_batch  # noqa: E402
 from .engine import status_messages as status_messages  # noqa: E402
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 _LAZY = ("models", "studies", "cli")
 

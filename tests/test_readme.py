@@ -33,3 +33,7 @@ def test_readme_block_runs(code, tmp_path, monkeypatch):
         ds = namespace["ds"]
         assert dict(ds.sizes) == {"load": 3, "speed": 3, "gq": 2, "seed": 8}
         assert (tmp_path / "sweep.nc").exists()
+        # The failure line the README quotes is the one this run prints.
+        quoted = re.search(r"<!-- failures:.*?-->\s*`(.*?)`", README.read_text(encoding="utf-8"),
+                           re.S).group(1)
+        assert " ".join(quoted.split()) == " ".join(str(ds.attrs["failures"]).split())
