@@ -20,8 +20,15 @@ def add_parser(subparsers):
     speed = bounded_float(*SPEED_RANGE, "m/s")
     points = bounded_int(*POINTS_RANGE)
     lo, hi = SPEED_RANGE
-    p = subparsers.add_parser("stability", help="modal table, stability maps, critical speed "
-                              "and limit cycle of the shimmy model")
+    p = subparsers.add_parser(
+        "stability", help="modal table, stability maps, critical speed and limit cycle of the "
+        "shimmy model",
+        description="Linearise the shimmy model (paper Section 6) about straight running and "
+        "write its modal table at the paper's three loads (both methods), the stability maps "
+        "over speed x load and speed x pneumatic trail with the critical-speed curve, the root "
+        "locus of the steering modes, the critical speeds of each load and, above the "
+        "full-load critical speed, the limit-cycle amplitudes from long simulations "
+        "(CSV, Markdown, PNG, stability.json). Method and results: docs/stability.md.")
     p.add_argument("--out", default="stability_out", type=planned_folder,
                    help="output folder, created if missing (default: %(default)s)")
     p.add_argument("--v-min", type=speed, default=2.0,
@@ -62,11 +69,48 @@ def run(args) -> int:
                                n_speeds=args.n_speeds, n_values=args.n_values,
                                limit_cycle=not args.no_limit_cycle)
     for load, crossings in summary["critical_speeds"].items():
-        text = ", ".join(f"{c['kind']} at {c['speed']:.2f} m/s" for c in crossings) or "none"
-        print(f"{load:>4} load: stability {text} in {args.v_min:g}-{args.v_max:g} m/s")
+        print(stability_sentence(load, summary["sprung_mass_kg"][load], crossings,
+                                 summary["stable_at_v_min"][load], args.v_min, args.v_max))
+    files = list(summary["files"])
     if args.damped_variant:
         rep = damped_report(args.out)
+        files += ["damped_variant.json", "damped_variant.md"]
         print(f"parallel damper fitted to Table 5: c_p = {rep['c_p']:.0f} N·s/m "
-              f"(loss {rep['fit']['loss_at_c_p']:.3f}); damped_variant.json/.md")
-    print(f"wrote modal_table.csv/.md, stability maps, root locus into {args.out}")
+              f"(loss {rep['fit']['loss_at_c_p']:.3f})")
+    print(wrote_line(args.out, files))
     return 0
+
+
+def stability_sentence(load: str, sprung_mass: float, crossings, stable_at_v_min: bool,
+                       v_min: float, v_max: float) -> str:
+    """One line on straight running at one load over the speeds searched, e.g. "full load
+    (m_b = 960 kg): stable at 2 m/s, unstable from 13.97 m/s, stable again from 68.40 m/s
+    (speeds 2-80 m/s searched)".
+
+    **Arguments:**
+
+    - `load`: the load case's name (``"none"``, ``"half"``, ``"full"``); `sprung_mass` [kg].
+    - `crossings`: ``[{"kind": "loss" or "regain", "speed": m/s}, ...]`` in increasing speed
+      (``stability.json``'s ``critical_speeds``).
+    - `stable_at_v_min`: whether straight running is stable at `v_min`.
+    - `v_min`, `v_max`: the speeds searched [m/s].
+    """
+    name = "no load" if load == "none" else f"{load} load"
+    state = "straight running " + ("stable" if stable_at_v_min else "unstable")
+    span = f"{v_min:g}-{v_max:g} m/s"
+    head = f"{name} (m_b = {sprung_mass:.0f} kg): "
+    if not crossings:
+        return head + f"{state} at every speed of {span} (no critical speed)"
+    events, was_stable = [], stable_at_v_min
+    for c in crossings:
+        if c["kind"] == "loss":
+            events.append(f"unstable from {c['speed']:.2f} m/s")
+        else:
+            events.append(f"stable {'again ' if was_stable else ''}from {c['speed']:.2f} m/s")
+            was_stable = True
+    return head + f"{state} at {v_min:g} m/s, " + ", ".join(events) + f" (speeds {span} searched)"
+
+
+def wrote_line(out: str, files) -> str:
+    """The closing line: every file written, in the order written."""
+    return f"wrote into {out}: " + ", ".join(files)

@@ -173,6 +173,13 @@ def random_rms_seeds(c_p: float, seeds=tuple(range(8)), *, cases=tuple(CASES),
 _ORDER = ("BA", "SWS_L", "SWS_R", "DTL_L", "DTL_R", "theta1", "theta2", "theta3", "BRAA")
 
 
+def case_label(case) -> str:
+    """A random-road case in words, e.g. ``"class A, 30 m/s, no load"`` (:data:`CASES`)."""
+    c = CASES[case]
+    load = "no load" if c["load"] == "none" else f"{c['load']} load"
+    return f"class {c['road_class']}, {c['v']:g} m/s, {load}"
+
+
 def _error(integrated, classical):
     return abs(classical - integrated) / abs(integrated)
 
@@ -196,7 +203,7 @@ def damped_markdown(rep: dict, printed: dict | None = None) -> str:
     for case, t in rep["table5"].items():
         paper = shimmy.TABLE5.get(case)
         st = rep["status5"][case]
-        lines += [f"#### case ({case}) {CASES[case]}; status {st['integrated']}/"
+        lines += [f"#### case ({case}) {case_label(case)}; status {st['integrated']}/"
                   f"{st['classical']}", "",
                   "| Indicator | Integrated | Classical | Error | Printed model integrated | "
                   "Paper integrated | Paper error |", "|---|---:|---:|---:|---:|---:|---:|"]

@@ -124,8 +124,10 @@ def mode_table(modes: Modes, names: tuple[str, ...],
 
     One dict per mode: ``mode`` (description from the kinetic-energy shares and the relative
     phase of the two largest), ``dominant`` (coordinate name), ``share`` (its energy share),
-    ``eigenvalue_real``, ``eigenvalue_imag`` [1/s], ``natural_frequency_hz``,
-    ``damped_frequency_hz``, ``damping_ratio``, ``kind`` (``oscillatory``/``real``/``zero``).
+    ``eigenvalue_real``, ``eigenvalue_imag`` [1/s], ``natural_frequency_hz`` (``None`` for a
+    real or zero eigenvalue: such a mode does not oscillate, and ``|λ|/2π`` of a decay rate is
+    no frequency), ``damped_frequency_hz``, ``damping_ratio``, ``kind``
+    (``oscillatory``/``real``/``zero``).
     """
     labels = dict(labels or {})
     lam = np.asarray(modes.eigenvalues)
@@ -146,7 +148,8 @@ def mode_table(modes: Modes, names: tuple[str, ...],
             mode=mode, dominant=names[dom],
             share=float(shares[dom, k]), eigenvalue_real=float(value.real),
             eigenvalue_imag=float(value.imag),
-            natural_frequency_hz=float(modes.natural_frequency[k]),
+            natural_frequency_hz=(float(modes.natural_frequency[k])
+                                  if kind == "oscillatory" else None),
             damped_frequency_hz=float(modes.damped_frequency[k]),
             damping_ratio=float(modes.damping_ratio[k]), kind=kind))
     return rows
@@ -154,23 +157,35 @@ def mode_table(modes: Modes, names: tuple[str, ...],
 
 _COLUMNS = ("mode", "natural_frequency_hz", "damping_ratio", "eigenvalue_real",
             "eigenvalue_imag", "share", "kind")
+#: The note under a Markdown modal table with non-oscillatory modes.
+NO_FREQUENCY_NOTE = ("—: a real (or zero) eigenvalue is a decay (or drift) rate, not an "
+                     "oscillation, so the mode has no natural frequency; its rate is "
+                     "eigenvalue_real [1/s].")
+
+
+def _cell(value) -> str:
+    if value is None:
+        return "—"
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
 
 
 def table_markdown(rows: list[dict], extra: tuple[str, ...] = ()) -> str:
-    """A Markdown table of :func:`mode_table` rows (plus any `extra` columns first)."""
+    """A Markdown table of :func:`mode_table` rows (plus any `extra` columns first). A mode
+    without a natural frequency (a real eigenvalue) shows "—" there, explained by
+    :data:`NO_FREQUENCY_NOTE` under the table."""
     cols = tuple(extra) + _COLUMNS
     head = "| " + " | ".join(cols) + " |\n|" + "---|" * len(cols) + "\n"
-
-    def fmt(value):
-        if isinstance(value, float):
-            return f"{value:.4g}"
-        return str(value)
-
-    return head + "".join("| " + " | ".join(fmt(r[c]) for c in cols) + " |\n" for r in rows)
+    text = head + "".join("| " + " | ".join(_cell(r[c]) for c in cols) + " |\n" for r in rows)
+    if any(r["natural_frequency_hz"] is None for r in rows):
+        text += "\n" + NO_FREQUENCY_NOTE + "\n"
+    return text
 
 
 def table_csv(rows: list[dict]) -> str:
-    """The rows as CSV text (all fields)."""
+    """The rows as CSV text (all fields; an empty cell where a value is ``None``, e.g. the
+    natural frequency of a real mode)."""
     buf = io.StringIO()
     if rows:
         writer = csv.DictWriter(buf, fieldnames=list(rows[0]))

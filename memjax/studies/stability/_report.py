@@ -16,7 +16,14 @@ from memjax.models import shimmy
 from ._critical import critical_speed, critical_speed_brackets
 from ._limit_cycle import limit_cycle_amplitudes
 from ._modal import mode_table, table_csv, table_markdown
-from ._shimmy import SHIMMY_LABELS, STEERING, shimmy_modes, stability_map, with_speed
+from ._shimmy import (
+    SHIMMY_LABELS,
+    STEERING,
+    shimmy_modes,
+    stability_map,
+    steering_abscissa,
+    with_speed,
+)
 
 METHODS = ("integrated", "classical")
 
@@ -89,13 +96,24 @@ def plot_root_locus(params, speeds, path: str) -> None:
     fig.savefig(path)
 
 
-def plot_limit_cycle(result, vc, path: str) -> None:
+def plot_limit_cycle(result, vc, path: str, load: str, sprung_mass: float) -> None:
+    """Limit-cycle amplitude of θ1 over speed above the critical speed `vc` [m/s], at the
+    load case `load` (sprung mass `sprung_mass` [kg]); runs that had not settled are marked."""
     fig = _figure()
     ax = fig.add_subplot()
-    ax.plot(result["speed"], np.degrees(result["amplitude"]), "o-")
-    ax.axvline(vc, color="k", lw=1, ls="--")
+    speed, amp = np.asarray(result["speed"]), np.degrees(np.asarray(result["amplitude"]))
+    settled = np.asarray(result["settled"], bool)
+    ax.plot(speed, amp, "o-", label="simulated amplitude (half the peak-to-peak of θ1 over "
+            "the last window)")
+    if not settled.all():
+        ax.plot(speed[~settled], amp[~settled], "x", color="C3", ms=9,
+                label="not settled (amplitude still changing by ≥ 2 %)")
+    ax.axvline(vc, color="k", lw=1, ls="--", label=f"critical speed v_c = {vc:.2f} m/s")
     ax.set_xlabel("speed v [m/s]")
     ax.set_ylabel("limit-cycle amplitude of θ1 [deg]")
+    ax.set_title(f"shimmy limit cycle above the critical speed, {load} load "
+                 f"(m_b = {sprung_mass:.0f} kg)", fontsize=9)
+    ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     fig.savefig(path)
 
@@ -120,33 +138,45 @@ def stability_report(out: str, *, base: shimmy.ShimmyParams | None = None,
 
     **Returns:**
 
-    The summary written to ``stability.json``.
+    The summary written to ``stability.json``: ``v_range``, ``critical_speeds`` (per load, the
+    crossings ``{"kind": "loss"/"regain", "speed"}``), ``stable_at_v_min`` (per load: whether
+    straight running is stable at the lowest speed, which with the crossings says where it is
+    stable), ``sprung_mass_kg`` (per load), ``least_damped``, ``limit_cycle`` (if run) and
+    ``files`` (the names of the files written into `out`, in order).
     """
     os.makedirs(out, exist_ok=True)
     base = shimmy.ShimmyParams() if base is None else base
+    files = []
+
+    def path(name):
+        files.append(name)
+        return os.path.join(out, name)
+
     rows = modal_tables(base)
-    with open(os.path.join(out, "modal_table.csv"), "w") as f:
+    with open(path("modal_table.csv"), "w") as f:
         f.write(table_csv(rows))
-    with open(os.path.join(out, "modal_table.md"), "w") as f:
+    with open(path("modal_table.md"), "w") as f:
         f.write(table_markdown(rows, extra=("load", "method")))
     speeds = np.linspace(v_min, v_max, n_speeds)
     loads = np.linspace(shimmy.SPRUNG_MASS["none"], shimmy.SPRUNG_MASS["full"], n_values)
     m = stability_map(base, speeds, loads)
-    plot_map(m, "sprung mass m_b [kg]", 1.0, os.path.join(out, "stability_map_load.png"),
+    plot_map(m, "sprung mass m_b [kg]", 1.0, path("stability_map_load.png"),
              "speed × load (black: critical speed)")
     full = eqx.tree_at(lambda p: p.m_b, base, jnp.asarray(shimmy.SPRUNG_MASS["full"]))
     trails = np.linspace(0.02, 0.12, n_values)
     mt = stability_map(full, speeds, trails, setter=with_trail)
-    plot_map(mt, "pneumatic trail e [mm]", 1e3, os.path.join(out, "stability_map_trail.png"),
+    plot_map(mt, "pneumatic trail e [mm]", 1e3, path("stability_map_trail.png"),
              "speed × trail, full load (black: critical speed)")
-    plot_root_locus(full, np.linspace(v_min, v_max, 60), os.path.join(out, "root_locus.png"))
-    summary = dict(v_range=[v_min, v_max], critical_speeds={}, least_damped={})
+    plot_root_locus(full, np.linspace(v_min, v_max, 60), path("root_locus.png"))
+    summary = dict(v_range=[v_min, v_max], critical_speeds={}, stable_at_v_min={},
+                   sprung_mass_kg=dict(shimmy.SPRUNG_MASS), least_damped={})
     for load, mass in shimmy.SPRUNG_MASS.items():
         p = eqx.tree_at(lambda q: q.m_b, base, jnp.asarray(mass))
         crossings = []
         for lo, hi, kind in critical_speed_brackets(p, speeds):
             crossings.append(dict(kind=kind, speed=float(critical_speed(p, lo, hi))))
         summary["critical_speeds"][load] = crossings
+        summary["stable_at_v_min"][load] = bool(steering_abscissa(with_speed(p, v_min)) < 0)
         column = int(np.argmin(np.abs(loads - mass)))
         summary["least_damped"][load] = dict(
             max_steering_abscissa=float(np.max(m.steering_abscissa[:, column])),
@@ -170,7 +200,8 @@ def stability_report(out: str, *, base: shimmy.ShimmyParams | None = None,
             # supercritical: a ∝ (v − v_c)^½ from zero, and no large cycle below v_c
             supercritical=bool(0.3 < exponent < 0.7 and np.all(big["amplitude"] < 1e-3)),
         )
-        plot_limit_cycle(res, vc, os.path.join(out, "limit_cycle.png"))
-    with open(os.path.join(out, "stability.json"), "w") as f:
+        plot_limit_cycle(res, vc, path("limit_cycle.png"), "full", float(full.m_b))
+    summary["files"] = files
+    with open(path("stability.json"), "w") as f:
         json.dump(summary, f, indent=1)
     return summary
