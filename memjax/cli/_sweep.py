@@ -67,11 +67,9 @@ BYTES_PER_ROAD_SAMPLE = 256
 #: float64 values) held as chunks, concatenated, as a Dataset and as a CSV row.
 BYTES_PER_MEMBER = 1024
 TOP_KEYS = ("duration", "chunk_size", "store", "netcdf", "csv", "shard", "grid", "params")
-#: Units of the outputs of memjax.models.shimmy.shimmy_member, for the CSV header.
-OUTPUT_UNITS = {"BA": "m/s^2", "SWS_L": "m", "SWS_R": "m", "DTL_L": "kN", "DTL_R": "kN",
-                "theta1": "rad", "theta2": "rad", "theta3": "rad", "BRAA": "rad/s^2",
-                "peak_stroke": "m", "liftoff_L": "-", "liftoff_R": "-", "t_final": "s",
-                "status": "-", "failed": "-"}
+#: Units of the run flags of the sweep, beside those of the outputs of
+#: memjax.models.shimmy.shimmy_member (its ``units``), for the CSV header.
+FLAG_UNITS = {"status": "-", "failed": "-"}
 #: ShimmyParams fields that [params] may not set: the modules (the mem-inerter geometry is a
 #: grid key) and the horizon (the top-level `duration`).
 NOT_PARAMS = ("meminerter", "tire", "random_duration")
@@ -411,17 +409,26 @@ def read_scenario(path: Path) -> Scenario:
                     store=store, netcdf=netcdf, csv=csv_path, shard=shard, metadata=metadata)
 
 
+def output_units() -> dict:
+    """The unit of each output column: ``shimmy_member.units`` (the indicators' units from
+    ``memjax.models.shimmy.INDICATOR_UNITS``), then the run flags (:data:`FLAG_UNITS`)."""
+    from ..models.shimmy import shimmy_member
+
+    return {**shimmy_member.units, **FLAG_UNITS}
+
+
 def _csv_text(ds, dims) -> str:
     from ..models.shimmy import ISO8608_GQ
 
     letters = list(ISO8608_GQ)
+    units = output_units()
     flat = ds.stack(member=dims)
-    outputs = [name for name in OUTPUT_UNITS if name in ds.data_vars]
+    outputs = [name for name in units if name in ds.data_vars]
     outputs += sorted(set(ds.data_vars) - set(outputs))
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow([f"{name} [{GRID_KEYS[name][0]}]" for name in dims]
-                    + [f"{name} [{OUTPUT_UNITS.get(name, '-')}]" for name in outputs])
+                    + [f"{name} [{units.get(name, '-')}]" for name in outputs])
     columns = {name: flat[name].values for name in (*dims, *outputs)}
     for j in range(flat.sizes["member"]):
         row = []
@@ -467,9 +474,10 @@ def sweep(args) -> int:
               f"are in {scenario.store}; the sweep is not complete yet: the last task to "
               "finish, or a run without a shard, assembles it")
         return 0
+    units = output_units()
     for name in ds.data_vars:
-        if name in OUTPUT_UNITS:
-            ds[name].attrs["units"] = OUTPUT_UNITS[name]
+        if name in units:
+            ds[name].attrs["units"] = units[name]
     for name in ds.dims:
         ds[name].attrs["units"] = GRID_KEYS[name][0]
     if "road_class" in ds.dims:

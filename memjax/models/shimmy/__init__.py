@@ -10,6 +10,7 @@ ride-comfort objective of a mem-inerter sizing (:func:`ride_objective`).
 """
 
 from ._design import ride_objective as ride_objective
+from ._indicators import INDICATOR_UNITS as INDICATOR_UNITS
 from ._indicators import INDICATORS as INDICATORS
 from ._indicators import compare as compare
 from ._indicators import indicator_signals as indicator_signals
@@ -34,6 +35,7 @@ from ._model import tire_loads as tire_loads
 from ._paper import TABLE4 as TABLE4
 from ._paper import TABLE5 as TABLE5
 from ._paper import TABLE5_CASES as TABLE5_CASES
+from ._paper import printed_error_range as printed_error_range
 from ._params import LOAD_FRACTION as LOAD_FRACTION
 from ._params import SPRUNG_MASS as SPRUNG_MASS
 from ._params import ShimmyParams as ShimmyParams

@@ -36,6 +36,12 @@ from ._tire import static_front_load, vertical_loads
 
 #: The indicators of Tables 4-5, in the tables' order.
 INDICATORS = ("BA", "SWS_L", "SWS_R", "DTL_L", "DTL_R", "theta1", "theta2", "theta3", "BRAA")
+#: The unit of each indicator (the tables' units: DTL in kN), in the plain-text spelling that
+#: a NetCDF ``units`` attribute takes (``m/s^2``); the one place where they are written, so
+#: that sweeps, the command line and the reproduction's tables agree (the tables typeset the
+#: exponent as ``²``). A statistic of an indicator (PTP, RMS) has the indicator's unit.
+INDICATOR_UNITS = {"BA": "m/s^2", "SWS_L": "m", "SWS_R": "m", "DTL_L": "kN", "DTL_R": "kN",
+                   "theta1": "rad", "theta2": "rad", "theta3": "rad", "BRAA": "rad/s^2"}
 
 
 def _road_heights(sol: Solution, road):

@@ -68,3 +68,15 @@ TABLE5 = {
               (0.0129, 0.0111, 0.1355), (0.0073, 0.0068, 0.0702),
               (0.4516, 0.3897, 0.1371)]),
 }
+
+
+def printed_error_range(table) -> list[float]:
+    """``[smallest, largest]`` printed error of a transcribed table (:data:`TABLE4` or
+    :data:`TABLE5`) over all its cases and indicators, as fractions.
+
+    Computed from the tables rather than taken from the text: the text of Section 6.3 gives
+    6.07-24.54 % for Table 4 and 5.17-17.23 % for Table 5, but Table 5 itself prints 5.16 %
+    (DTL_L, case 1) as its smallest error.
+    """
+    errors = [entry[2] for case in table.values() for entry in case.values()]
+    return [min(errors), max(errors)]

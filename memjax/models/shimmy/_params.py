@@ -288,6 +288,20 @@ class ShimmyParams(eqx.Module):
             raise ValueError("for_load sets m_b from the load case; pass m_b to ShimmyParams")
         return cls(m_b=SPRUNG_MASS[load], **overrides)
 
+    def with_speed(self, speed) -> ShimmyParams:
+        """A copy with the vehicle speed ``v`` = `speed` [m/s], as an array (traced under
+        ``jit``, so a new value does not recompile; ``jax.vmap`` over `speed` gives a batch)."""
+        return eqx.tree_at(lambda p: p.v, self, jnp.asarray(speed, float))
+
+    def with_load(self, sprung_mass) -> ShimmyParams:
+        """A copy with the sprung mass ``m_b`` = `sprung_mass` [kg], as an array (600, 780
+        and 960 kg are the paper's loads; :meth:`for_load` takes them by name)."""
+        return eqx.tree_at(lambda p: p.m_b, self, jnp.asarray(sprung_mass, float))
+
+    def with_trail(self, trail) -> ShimmyParams:
+        """A copy with the pneumatic trail ``e`` = `trail` [m], as an array."""
+        return eqx.tree_at(lambda p: p.e, self, jnp.asarray(trail, float))
+
     @property
     def load_fraction(self) -> Float[Array, ""]:
         """(m_b − 600)/(960 − 600): 0, 0.5, 1 for no, half, full load (Fig 13)."""

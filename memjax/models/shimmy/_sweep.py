@@ -47,7 +47,7 @@ from ...engine import (
     status_messages,
 )
 from .._member import SweepMember
-from ._indicators import INDICATORS, indicator_signals
+from ._indicators import INDICATOR_UNITS, INDICATORS, indicator_signals
 from ._model import ROAD_SUBSTEPS, STROKE_CONSTRAINTS, ZW1, ZW2, integrated_system, strokes
 from ._params import SPRUNG_MASS, ShimmyParams
 from ._road import random_road, road_class_gq
@@ -281,11 +281,10 @@ def shimmy_member(
 
 #: :func:`shimmy_member` as a :class:`~memjax.models.SweepMember`: its batched form
 #: (:func:`shimmy_batch`), the units of its outputs (the RMS of each indicator has the
-#: indicator's unit) and the message of each status code (the stroke constraints are 5 and 6).
+#: indicator's unit, :data:`INDICATOR_UNITS`; ``-`` for the lift-off fractions, fractions of
+#: the samples) and the message of each status code (the stroke constraints are 5 and 6).
 shimmy_member = SweepMember(
     shimmy_member, batched=shimmy_batch,
-    units={"BA": "m/s^2", "SWS_L": "m", "SWS_R": "m", "DTL_L": "kN", "DTL_R": "kN",
-           "theta1": "rad", "theta2": "rad", "theta3": "rad", "BRAA": "rad/s^2",
-           "peak_stroke": "m", "liftoff_L": "1 (fraction of samples)",
-           "liftoff_R": "1 (fraction of samples)", "t_final": "s"},
+    units={**INDICATOR_UNITS, "peak_stroke": "m", "liftoff_L": "-", "liftoff_R": "-",
+           "t_final": "s"},
     status_messages=status_messages(STROKE_CONSTRAINTS))

@@ -11,11 +11,14 @@ from ._calibrate import make_loss as make_loss
 from ._calibrate import to_physical as to_physical
 from ._calibrate import to_unconstrained as to_unconstrained
 from ._cases import LOADS as LOADS
+from ._cases import RANDOM_CASES as RANDOM_CASES
+from ._cases import STOP_MARGIN as STOP_MARGIN
 from ._cases import CaseResult as CaseResult
 from ._cases import pulse_cases as pulse_cases
 from ._cases import random_cases as random_cases
 from ._cases import random_cases_by_seed as random_cases_by_seed
 from ._cases import run_cases as run_cases
+from ._cases import stack_cases as stack_cases
 from ._report import table_rows as table_rows
 from ._reproduce import reproduce as reproduce
 from ._trends import TREND_CLAIMS as TREND_CLAIMS

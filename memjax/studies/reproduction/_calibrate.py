@@ -58,7 +58,7 @@ from ...models.shimmy import (
     system_for,
 )
 from .. import write_json, write_text
-from ._cases import LABELS, LOADS, UNITS, pulse_cases
+from ._cases import LABELS, LOADS, UNITS, pulse_cases, stack_cases
 
 #: Adam learning rate on the unconstrained variables.
 LEARNING_RATE = 0.05
@@ -139,8 +139,7 @@ def make_loss(loads=LOADS, *, duration: float = 5.0, steps: int = FIT_STEPS):
     A function of the unconstrained vector (4,), for ``jax.value_and_grad(..., has_aux=True)``.
     """
     system_for("integrated")  # build (and cache) the system outside any trace
-    base = jax.tree.map(lambda *a: jnp.stack(a),
-                        *[ShimmyParams.for_load(load) for load in loads])
+    base = stack_cases([ShimmyParams.for_load(load) for load in loads])
     targets = _targets(loads)
 
     def loss(u):

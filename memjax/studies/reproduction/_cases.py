@@ -34,6 +34,7 @@ import numpy as np
 
 from ...engine import simulate_batch
 from ...models.shimmy import (
+    INDICATOR_UNITS,
     INDICATORS,
     ROAD_SUBSTEPS,
     TABLE5_CASES,
@@ -54,7 +55,9 @@ from ...models.shimmy import simulate_shimmy as _simulate_shimmy
 
 #: The load cases of Table 4, in order.
 LOADS = ("none", "half", "full")
-#: Conditions of the random-road runs: the four cases of Table 5 and the half load of Fig 13.
+#: Conditions of the random-road runs: the four cases of Table 5 and the half load of Fig 13
+#: ("3h": class B, 30 m/s, Fig 13's load rate 0.5). The one home of these cases; the
+#: stability study's parallel-damper variant runs the same.
 RANDOM_CASES = {**{str(k): v for k, v in TABLE5_CASES.items()},
                 "3h": {"road_class": "B", "v": 30.0, "load": "half"}}
 #: Seed of the random roads (not given by the paper); all cases share it (see module docstring).
@@ -64,14 +67,16 @@ SAVE_DT = 1e-3
 #: Road seeds of the seed-median table of Table 5 (full run only): RMS errors over 10 s scatter
 #: from road to road, so the trends of Figs 11-13 are judged on the median over these roads.
 MEDIAN_SEEDS = tuple(range(8))
-#: When a run stops early, the statistics of both methods end this long before the stop [s].
+#: When a run stops early, the statistics of both methods end this long before the stop [s]
+#: (its last step may have crossed the limit); the parallel-damper variant uses it too.
 STOP_MARGIN = 0.01
 #: Horizons of ``--quick`` [s]: a smoke test, not a result.
 QUICK_PULSE_DURATION = 2.0
 QUICK_RANDOM_DURATION = 2.0
 
-UNITS = {"BA": "m/s²", "SWS_L": "m", "SWS_R": "m", "DTL_L": "kN", "DTL_R": "kN",
-         "theta1": "rad", "theta2": "rad", "theta3": "rad", "BRAA": "rad/s²"}
+#: The indicators' units (:data:`~memjax.models.shimmy.INDICATOR_UNITS`) as the tables print
+#: them, with the exponent typeset (``m/s²``).
+UNITS = {k: unit.replace("^2", "²") for k, unit in INDICATOR_UNITS.items()}
 LABELS = {"BA": "BA", "SWS_L": "SWS_L", "SWS_R": "SWS_R", "DTL_L": "DTL_L", "DTL_R": "DTL_R",
           "theta1": "θ1", "theta2": "θ2", "theta3": "θ3", "BRAA": "BRAA"}
 METHODS = ("integrated", "classical")
@@ -121,7 +126,9 @@ class CaseResult:
         return all(code == 0 for code in self.status.values())
 
 
-def _stack(trees):
+def stack_cases(trees):
+    """One batch from per-case pytrees of equal structure (parameters, roads): each leaf
+    stacked along a new leading axis, the batch axis of :func:`run_cases`."""
     return jax.tree.map(lambda *leaves: jnp.stack(leaves), *trees)
 
 
@@ -189,7 +196,7 @@ def run_cases(names, params, roads, *, t1: float, statistic: str, save_dt: float
     for method in METHODS:
         system_for(method)  # build (and cache) the systems outside any trace
     ts = jnp.linspace(0.0, t1, int(round(t1 / save_dt)) + 1)
-    batch_params, batch_roads = _stack(params), _stack(roads)
+    batch_params, batch_roads = stack_cases(params), stack_cases(roads)
     devices = jax.devices()
 
     def run(method, device):

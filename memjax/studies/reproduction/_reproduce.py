@@ -28,7 +28,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from ...models.shimmy import INDICATORS, TABLE4, TABLE5, ShimmyParams
+from ...models.shimmy import INDICATORS, TABLE4, TABLE5, ShimmyParams, printed_error_range
 from .. import write_json, write_text
 from ._cases import (
     LABELS,
@@ -149,7 +149,7 @@ def reproduce(out="reproduce_out", quick: bool = False, progress: bool = True,
         summary["table4"] = {k: _case_json(r) for k, r in pulse.items()}
         summary["table4_error_range"] = _error_range(pulse)
         summary["table4_stopped"] = stopped_cases(pulse)
-        summary["paper_table4_error_range"] = [0.0607, 0.2454]
+        summary["paper_table4_error_range"] = printed_error_range(TABLE4)
         record("pulse", files)
 
         bar.set_postfix_str("random roads (compiling)")
@@ -171,7 +171,7 @@ def reproduce(out="reproduce_out", quick: bool = False, progress: bool = True,
         summary["table5_error_range"] = _error_range(table5)
         summary["table5_stopped"] = stopped_cases(table5)
         summary["table5_complete_cases"] = sum(r.ok for r in table5.values())
-        summary["paper_table5_error_range"] = [0.0517, 0.1723]
+        summary["paper_table5_error_range"] = printed_error_range(TABLE5)
         record("random", files)
 
         # Trend verdicts; in a full run on the median over several roads.

@@ -26,16 +26,11 @@ import numpy as np
 
 from memjax.models import shimmy
 
-#: Samples left out before a stopped run's end (its last step may have crossed the limit) [s].
-STOP_MARGIN = 0.01
+from ..reproduction import RANDOM_CASES, STOP_MARGIN, stack_cases
 
-
-#: Table 5's cases, and "3h" (class B, 30 m/s, half load: Fig 13's load rate 0.5).
-CASES = {**shimmy.TABLE5_CASES, "3h": {"road_class": "B", "v": 30.0, "load": "half"}}
-
-
-def _stack(trees):
-    return jax.tree.map(lambda *leaves: jnp.stack(leaves), *trees)
+#: The reproduction's random-road cases (Table 5's and "3h", the half load of Fig 13), keyed
+#: as :data:`memjax.models.shimmy.TABLE5` is: Table 5's cases by number, ``"3h"`` by name.
+CASES = {int(k) if k.isdigit() else k: c for k, c in RANDOM_CASES.items()}
 
 
 @eqx.filter_jit
@@ -75,8 +70,9 @@ def random_rms(c_p_values, *, cases=(1, 2, 3, 4), seed: int = 0, duration: float
                   for cp in c_p_values]
         road = shimmy.random_road(jax.random.key(seed), c["road_class"], params=params[0],
                                   duration=duration)
-        values, status, t_final = _batch(_stack(params), _stack([road] * len(params)), ts,
-                                         duration, method, "rms")
+        values, status, t_final = _batch(stack_cases(params),
+                                         stack_cases([road] * len(params)), ts, duration,
+                                         method, "rms")
         out["values"][case] = {k: np.asarray(v) for k, v in values.items()}
         out["status"][case] = np.asarray(status)
         out["t_final"][case] = np.asarray(t_final)
@@ -102,7 +98,7 @@ def pulse_ptp(c_p: float, *, method: str = "integrated") -> dict:
     roads = [shimmy.pulse_road(p) for p in params]
     t1 = float(params[0].pulse_duration)
     ts = jnp.linspace(0.0, t1, int(round(t1 / 1e-3)) + 1)
-    values, status, _ = _batch(_stack(params), _stack(roads), ts, t1, method, "ptp")
+    values, status, _ = _batch(stack_cases(params), stack_cases(roads), ts, t1, method, "ptp")
     for i, load in enumerate(shimmy.SPRUNG_MASS):
         out[load] = {k: float(v[i]) for k, v in values.items()}
         out[load]["status"] = int(status[i])
@@ -163,8 +159,8 @@ def random_rms_seeds(c_p: float, seeds=tuple(range(8)), *, cases=tuple(CASES),
         p = shimmy.ShimmyParams.for_load(c["load"], v=c["v"], c_p=float(c_p))
         roads = [shimmy.random_road(jax.random.key(seed), c["road_class"], params=p,
                                     duration=duration) for seed in seeds]
-        values, status, _ = _batch(_stack([p] * len(roads)), _stack(roads), ts, duration,
-                                   method, "rms")
+        values, status, _ = _batch(stack_cases([p] * len(roads)), stack_cases(roads), ts,
+                                   duration, method, "rms")
         out["values"][case] = {k: np.asarray(v) for k, v in values.items()}
         out["status"][case] = np.asarray(status)
     return out

@@ -7,8 +7,6 @@ from __future__ import annotations
 import json
 import os
 
-import equinox as eqx
-import jax.numpy as jnp
 import numpy as np
 
 from memjax.models import shimmy
@@ -28,9 +26,9 @@ from ._shimmy import (
 METHODS = ("integrated", "classical")
 
 
-def with_trail(params: shimmy.ShimmyParams, trail) -> shimmy.ShimmyParams:
-    """`params` with the pneumatic trail `e` [m] (the second axis of a stability map)."""
-    return eqx.tree_at(lambda p: p.e, params, jnp.asarray(trail, float))
+#: ``with_trail(params, e)``: :meth:`ShimmyParams.with_trail` (pneumatic trail [m], the
+#: second axis of the speed × trail map).
+with_trail = shimmy.ShimmyParams.with_trail
 
 
 def modal_tables(base: shimmy.ShimmyParams | None = None, loads=tuple(shimmy.SPRUNG_MASS),
@@ -40,7 +38,7 @@ def modal_tables(base: shimmy.ShimmyParams | None = None, loads=tuple(shimmy.SPR
     base = shimmy.ShimmyParams() if base is None else base
     rows = []
     for load in loads:
-        params = eqx.tree_at(lambda p: p.m_b, base, jnp.asarray(shimmy.SPRUNG_MASS[load]))
+        params = base.with_load(shimmy.SPRUNG_MASS[load])
         for method in methods:
             for row in mode_table(shimmy_modes(params, method), shimmy.COORDINATES,
                                   SHIMMY_LABELS):
@@ -162,7 +160,7 @@ def stability_report(out: str, *, base: shimmy.ShimmyParams | None = None,
     m = stability_map(base, speeds, loads)
     plot_map(m, "sprung mass m_b [kg]", 1.0, path("stability_map_load.png"),
              "speed × load (black: critical speed)")
-    full = eqx.tree_at(lambda p: p.m_b, base, jnp.asarray(shimmy.SPRUNG_MASS["full"]))
+    full = base.with_load(shimmy.SPRUNG_MASS["full"])
     trails = np.linspace(0.02, 0.12, n_values)
     mt = stability_map(full, speeds, trails, setter=with_trail)
     plot_map(mt, "pneumatic trail e [mm]", 1e3, path("stability_map_trail.png"),
@@ -171,7 +169,7 @@ def stability_report(out: str, *, base: shimmy.ShimmyParams | None = None,
     summary = dict(v_range=[v_min, v_max], critical_speeds={}, stable_at_v_min={},
                    sprung_mass_kg=dict(shimmy.SPRUNG_MASS), least_damped={})
     for load, mass in shimmy.SPRUNG_MASS.items():
-        p = eqx.tree_at(lambda q: q.m_b, base, jnp.asarray(mass))
+        p = base.with_load(mass)
         crossings = []
         for lo, hi, kind in critical_speed_brackets(p, speeds):
             crossings.append(dict(kind=kind, speed=float(critical_speed(p, lo, hi))))

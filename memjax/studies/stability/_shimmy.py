@@ -63,15 +63,11 @@ class StraightRoad(shimmy.AbstractRoad):
         return float("inf")
 
 
-def with_speed(params: shimmy.ShimmyParams, speed) -> shimmy.ShimmyParams:
-    """`params` with the speed `speed` [m/s] (a traced array, so a new value does not
-    recompile)."""
-    return eqx.tree_at(lambda p: p.v, params, jnp.asarray(speed, float))
-
-
-def with_load(params: shimmy.ShimmyParams, sprung_mass) -> shimmy.ShimmyParams:
-    """`params` with the sprung mass `m_b` [kg] (600/780/960 kg are the paper's loads)."""
-    return eqx.tree_at(lambda p: p.m_b, params, jnp.asarray(sprung_mass, float))
+#: ``with_speed(params, v)``: :meth:`ShimmyParams.with_speed` as a function of the parameters
+#: (the setter form :func:`stability_map` takes; the same function object on every call).
+with_speed = shimmy.ShimmyParams.with_speed
+#: ``with_load(params, m_b)``: :meth:`ShimmyParams.with_load` (sprung mass [kg]).
+with_load = shimmy.ShimmyParams.with_load
 
 
 @eqx.filter_jit
