@@ -299,11 +299,20 @@ def test_bad_series_names():
 @pytest.mark.slow
 def test_quarter_car_monte_carlo_agrees_and_error_shrinks():
     """256 road seeds of the quarter car (memjax.simulate_batch over shimmy.random_road, from
-    rest): the mean over seeds of each run's time-averaged y² agrees with the exact 10-s value
-    within 3.5 standard errors, and the error of the mean over groups of N seeds shrinks like
-    1/√N (the slope of log RMS error against log N is −½ within ±0.2; a bias would flatten it).
+    rest) against the exact 5-s value of each output's time-averaged ``y²``.
+
+    - Agreement within the sampling error, for nested N: the mean of the first N = 8, 16, ...,
+      256 seeds lies within ``t · SE_N`` of the exact value, ``SE_N`` its standard error from
+      the same N seeds and ``t`` the two-sided 1e-3 quantile of Student's t with N − 1 degrees
+      of freedom (3.3 at N = 256, 5.4 at N = 8).
+    - The error shrinks like 1/√N: over the ``K = 256/N`` disjoint blocks of N seeds
+      (N = 1, 2, ..., 32, so K >= 8), the RMS deviation ``e_N`` of the block means from the
+      exact value times ``√N/σ`` (σ the spread of one seed's value) lies within the two-sided
+      1e-3 χ²_K bounds of a 1/√N law, and the slope of ``log e_N`` against ``log N`` is −½
+      within ±0.15. A bias of the time simulation would flatten both.
     """
     import memjax
+    from scipy import stats
     from spectral_systems import QUARTER_OUTPUTS, quarter_car, quarter_outputs
 
     speed, duration, seeds = 20.0, 5.0, 256
@@ -324,14 +333,28 @@ def test_quarter_car_monte_carlo_agrees_and_error_shrinks():
                                 reduction=memjax.Mean())
     ms = np.asarray(sol.saved)  # (seeds, outputs): time-mean of y² per run
     assert ms.shape == (seeds, len(QUARTER_OUTPUTS))
-    se = ms.std(axis=0, ddof=1) / np.sqrt(seeds)
-    assert np.all(np.abs(ms.mean(axis=0) - exact) < 3.5 * se), (ms.mean(axis=0), exact, se)
-    sizes = np.array([4, 16, 64])
-    for j in range(len(QUARTER_OUTPUTS)):
-        err = [np.sqrt(np.mean((ms[:, j].reshape(-1, n).mean(axis=1) - exact[j]) ** 2))
-               for n in sizes]
+    alpha = 1e-3
+    for n in 2 ** np.arange(3, 9):  # nested: the first n seeds
+        first = ms[:n]
+        z = np.abs(first.mean(axis=0) - exact) / (first.std(axis=0, ddof=1) / np.sqrt(n))
+        print(f"N={n:3d} |mean - exact|/SE:", np.round(z, 2))
+        assert np.all(z < stats.t.ppf(1 - alpha / 2, n - 1)), (n, z)
+    sigma = ms.std(axis=0, ddof=1)
+    sizes = 2 ** np.arange(0, 6)
+    for j, name in enumerate(QUARTER_OUTPUTS):
+        err = []
+        for n in sizes:
+            k = seeds // n
+            e = np.sqrt(np.mean((ms[:, j].reshape(k, n).mean(axis=1) - exact[j]) ** 2))
+            ratio2 = (e * np.sqrt(n) / sigma[j]) ** 2
+            lo, hi = stats.chi2.ppf([alpha / 2, 1 - alpha / 2], k) / k
+            assert lo < ratio2 < hi, (name, n, ratio2, lo, hi)
+            err.append(e)
         slope = np.polyfit(np.log(sizes), np.log(err), 1)[0]
-        assert -0.7 < slope < -0.3, (QUARTER_OUTPUTS[j], slope, err)
+        print(f"{name}: exact {exact[j]:.4g}, mean {ms[:, j].mean():.4g}, sigma/exact "
+              f"{sigma[j] / exact[j]:.3f}, e_N/exact {np.round(np.array(err) / exact[j], 4)}, "
+              f"slope {slope:.3f}")
+        assert -0.65 < slope < -0.35, (name, slope, err)
 
 
 @pytest.mark.bad_input
