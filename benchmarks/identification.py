@@ -54,7 +54,8 @@ def main(argv=None) -> int:
     truth, fitted = pulse_cases(keep_series=()), pulse_cases(keep_series=(), meminerter=learned)
     errors = {f"{load}/{m}/{k}": abs(getattr(fitted[load], m)[k] - getattr(truth[load], m)[k])
               / abs(getattr(truth[load], m)[k])
-              for load in truth for m in ("integrated", "classical") for k in truth[load].integrated}
+              for load in truth for m in ("integrated", "classical")
+              for k in truth[load].integrated}
     out["table4"] = {"relative_errors": errors, "worst": max(errors.values()),
                      "all_ok": all(fitted[load].ok for load in fitted)}
     J = idf.geometry_jacobian(programme, clean)

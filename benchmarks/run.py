@@ -465,8 +465,8 @@ def main(argv=None) -> dict:
         f"{d['jacfwd_over_forward']:.2f}, compile grad {d['compile_s_grad']:.1f} s; every "
         f"residual stored (checkpoint=False): grad/forward "
         f"{d['grad_no_checkpoint_over_forward']:.2f}")
-    results["vector_field"] = gradient_cost.vector_field_cost(size, evaluations=50 if quick else 2000,
-                                                repeats=1 if quick else 5)
+    results["vector_field"] = gradient_cost.vector_field_cost(
+        size, evaluations=50 if quick else 2000, repeats=1 if quick else 5)
     vf = results["vector_field"]
     log(f"  one vector-field evaluation, batch {size}: {vf['eval_us']:.1f} us; its VJP "
         f"{vf['vjp_over_eval']:.2f}x, its JVP along 3 tangents {vf['jvp3_over_eval']:.2f}x")

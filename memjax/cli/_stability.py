@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from ._args import UsageError, bounded_float, bounded_int, make_folder, planned_folder
 
-
 #: Speeds of the maps [m/s]: above 0 (the slip-angle dynamics of eq 78 and the linearisation
 #: about straight running need a rolling wheel), at most 150 m/s (540 km/h, above any road
 #: vehicle's speed; the same bound as ``ShimmyParams.v``).

@@ -294,7 +294,8 @@ def _store(value, default: str) -> Path:
         raise UsageError(f"store: {str(path)!r} is an existing file, not a folder; give a "
                          "folder for the sweep's chunks")
     if path.is_dir() and not (path / ChunkStore.MANIFEST).exists():
-        others = sorted(p.name for p in path.iterdir() if p.name not in (ChunkStore.LOCK, ChunkStore.MANIFEST)
+        own = (ChunkStore.LOCK, ChunkStore.MANIFEST)
+        others = sorted(p.name for p in path.iterdir() if p.name not in own
                         and not (p.name.startswith(".") and p.name.endswith(".tmp")))
         if others:
             raise UsageError(f"store: {str(path)!r} is a folder of other files (e.g. "

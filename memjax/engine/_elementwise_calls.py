@@ -1,4 +1,4 @@
-"""The element-wise batch's rules for the primitives that evaluate sub-jaxprs (:mod:`._elementwise`).
+"""The element-wise batch's rules for primitives that evaluate sub-jaxprs (:mod:`._elementwise`).
 
 Calls (``jit``, ``remat``, custom-derivative primals) are evaluated element-wise in place; a
 ``jax.custom_jvp`` call keeps its derivative rule; a ``cond`` with a constant index and
@@ -23,6 +23,7 @@ from ._jax_compat import (
     platform_groups,
     sub_jaxpr,
 )
+
 
 def _rule_call(eqn, invals, in_avals, ctx):
     """A call of a sub-jaxpr (``jit``, ``remat``, a custom-derivative primal, ...)."""

@@ -255,7 +255,8 @@ def _rule_elementwise(eqn, invals, in_avals, ctx):
     add = eqn.primitive.name in ("add", "add_any")
     for idx in np.ndindex(shape):
         vals = [e[idx] for e in es]
-        r = add_scalars(*vals) if add else _bind_elementwise(eqn.primitive, eqn.params, vals, out_aval)
+        r = (add_scalars(*vals) if add
+             else _bind_elementwise(eqn.primitive, eqn.params, vals, out_aval))
         out[idx] = cast(r, out_aval)
     return [out]
 

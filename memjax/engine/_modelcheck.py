@@ -16,10 +16,11 @@ constraint and the auxiliary rates at the initial state:
   JAX traces an in-range static ``x[i]`` as a slice, which cannot read out of range, and an
   out-of-range one as a clamped dynamic slice), under
   ``jax.experimental.checkify``'s index checks, on concrete values: the traced programs of
-  the functions that have such reads, compiled as one program and run once. Under ``jax.vmap`` and ``jax.grad`` the values are tracers; the
-  concrete values behind them are used where JAX keeps them (the first member of a batch, the
-  primal of a derivative); inside a user's ``jax.jit`` there are none, and only the shapes are
-  checked until a later call with concrete values.
+  the functions that have such reads, compiled as one program and run once. Under
+  ``jax.vmap`` and ``jax.grad`` the values are tracers; the concrete values behind them are
+  used where JAX keeps them (the first member of a batch, the primal of a derivative); inside a
+  user's ``jax.jit`` there are none, and only the shapes are checked until a later call with
+  concrete values.
 
 Each fault raises one `ValueError` naming the function and the fault. The result is kept per
 system and per structure of the state and the arguments (shapes, dtypes, static fields), so

@@ -53,9 +53,9 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 import xarray as xr
-from tqdm.auto import tqdm
 
 from ..elements import FluidMemInerter
+from ._progress import tqdm
 from ._sensitivity import adjoint_for, resolve_mode
 from ._spec import Grid
 from ._sweep import run_sweep

@@ -13,10 +13,10 @@ import jax
 import numpy as np
 import xarray as xr
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
-from tqdm.auto import tqdm
 
 from ._failures import failure_summary
 from ._fingerprint import digest, sweep_identity
+from ._progress import tqdm
 from ._spec import AbstractSpec, as_spec
 from ._store import ChunkStore, DamagedChunk
 

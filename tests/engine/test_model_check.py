@@ -12,7 +12,6 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import memjax
 from memjax import ClassicalLagrangian, IntegratedLagrangian, State, simulate, simulate_batch
 
 

@@ -6,8 +6,15 @@ import numpy as np
 import pytest
 
 from memjax.elements import FluidMemInerter, LinearMemInerter
-from memjax.models.rig import (DISPLACEMENT_RIG, FORCE_RIG, MultiSine, Rig, TanhMemInerter,
-                               measure, simulate_rig)
+from memjax.models.rig import (
+    DISPLACEMENT_RIG,
+    FORCE_RIG,
+    MultiSine,
+    Rig,
+    TanhMemInerter,
+    measure,
+    simulate_rig,
+)
 
 
 def test_tanh_law_closed_forms():

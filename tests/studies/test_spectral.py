@@ -311,9 +311,10 @@ def test_quarter_car_monte_carlo_agrees_and_error_shrinks():
       1e-3 χ²_K bounds of a 1/√N law, and the slope of ``log e_N`` against ``log N`` is −½
       within ±0.15. A bias of the time simulation would flatten both.
     """
-    import memjax
     from scipy import stats
     from spectral_systems import QUARTER_OUTPUTS, quarter_car, quarter_outputs
+
+    import memjax
 
     speed, duration, seeds = 20.0, 5.0, 256
     ss = spectral.series(quarter_state_space(speed), spectral.iso8608_filter(speed, 64e-6))

@@ -16,7 +16,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from ...elements import FluidMemInerter
-from .._member import SweepMember
 from ...engine import (
     ClassicalLagrangian,
     Each,
@@ -28,6 +27,7 @@ from ...engine import (
     simulate,
     simulate_batch,
 )
+from .._member import SweepMember
 
 #: Default member parameters: the Table 1 device, and a mass, spring, damper and initial
 #: velocity for which the free response stays inside the usable stroke (the paper gives

@@ -49,5 +49,5 @@ class MultiSine(eqx.Module):
     def integral(self, t) -> Float[Array, ""]:
         """∫_0^t s = s_0 t + Σ_j a_j (cos φ_j − cos(2π f_j t + φ_j)) / (2π f_j)."""
         w = 2 * jnp.pi * self.frequencies
-        return self.offset * t + jnp.sum(self.amplitudes * (jnp.cos(self.phases) - jnp.cos(w * t + self.phases))
-                       / w)
+        swing = jnp.cos(self.phases) - jnp.cos(w * t + self.phases)
+        return self.offset * t + jnp.sum(self.amplitudes * swing / w)

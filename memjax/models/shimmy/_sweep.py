@@ -253,10 +253,11 @@ def shimmy_member(
     ``SWS_L``, ``SWS_R`` [m], ``DTL_L``, ``DTL_R`` [kN], ``theta1``, ``theta2``, ``theta3``
     [rad], ``BRAA`` [rad/s²]; definitions in :func:`memjax.models.shimmy.time_series`, samples
     ``0, save_dt, ..., duration``), ``peak_stroke`` and ``lowest_stroke`` (largest and smallest
-    mem-inerter stroke of either side [m]: the domain has two ends), ``liftoff_L``, ``liftoff_R`` (fraction of the samples with no tire load, ``F_zi ≤ 0``),
-    ``t_final`` (end of the run [s]) and ``status`` (0 ok; otherwise the first failure, e.g.
-    the stroke constraint ``−w/2 < x < w/2``; then only the samples of the run's valid window count,
-    those before the first one outside the model's domain).
+    mem-inerter stroke of either side [m]: the domain has two ends), ``liftoff_L``,
+    ``liftoff_R`` (fraction of the samples with no tire load, ``F_zi ≤ 0``), ``t_final`` (end of
+    the run [s]) and ``status`` (0 ok; otherwise the first failure, e.g. the stroke constraint
+    ``−w/2 < x < w/2``; then only the samples of the run's valid window count, those before the
+    first one outside the model's domain).
 
     **Near the stroke limit.** As ``x → w/2`` the inertance ``B(x) = (b0/2)(w − 2x)`` of the
     mem-inerter in series with the damper c4 vanishes, and so does the time constant

@@ -150,7 +150,7 @@ def make_loss(loads=LOADS, *, duration: float = 5.0, steps: int = FIT_STEPS):
 
 
 def _tqdm(total, enabled):
-    from tqdm.auto import tqdm
+    from .._progress import tqdm
 
     return tqdm(total=total, unit="step", desc="memjax calibrate", disable=not enabled)
 

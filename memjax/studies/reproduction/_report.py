@@ -191,6 +191,6 @@ def _case_json(r: CaseResult) -> dict:
 
 
 def _tqdm(total, enabled):
-    from tqdm.auto import tqdm
+    from .._progress import tqdm
 
     return tqdm(total=total, unit="run", desc="memjax reproduce", disable=not enabled)

@@ -141,7 +141,7 @@ def _solve_batch(a, q, method):
     return fn(a, q)
 
 
-def lyapunov_residual(a, q, p) -> Float[Array, "..."]:
+def lyapunov_residual(a, q, p) -> Float[Array, ...]:
     """``‖A P + P Aᵀ + Q‖ / (2 ‖A‖ ‖P‖ + ‖Q‖)`` (Frobenius): the relative residual of a
     solution, about the unit round-off for a well-conditioned solve."""
     r = a @ p + p @ jnp.swapaxes(a, -1, -2) + q

@@ -128,8 +128,8 @@ class Covariance(eqx.Module):
 
     state: Float[Array, "... n n"]
     output: Float[Array, "... q q"]
-    status: Int[Array, "..."]
-    residual: Float[Array, "..."]
+    status: Int[Array, ...]
+    residual: Float[Array, ...]
     output_names: tuple[str, ...] = eqx.field(static=True)
 
     @property
@@ -167,7 +167,7 @@ def _output_cov(ss, p_state, w):
                      out)
 
 
-def stability_status(a, *, tol: float = 1e-9) -> Int[Array, "..."]:
+def stability_status(a, *, tol: float = 1e-9) -> Int[Array, ...]:
     """:class:`SpectralStatus` of ``A``: the largest real part of its eigenvalues against
     ``tol · max |λ|``."""
     lam = jnp.linalg.eigvals(a)
