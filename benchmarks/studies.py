@@ -1,7 +1,7 @@
 """What users run, timed as they run it: the README's sweep, the command line, the layouts.
 
     python benchmarks/studies.py            # the full set (about 15 minutes on 2 cores)
-    python benchmarks/studies.py --quick    # a smoke version (small sweep, --quick reproduce)
+    python benchmarks/studies.py --quick    # a smoke version (small sweep, reproduce(quick=True))
 
 Writes ``studies.json`` beside this script (``--out`` to change). Every figure is a whole
 process or a public function, measured in one run of this script, one after the other:
@@ -18,7 +18,14 @@ process or a public function, measured in one run of this script, one after the 
   XLA CPU device).
 - ``reproduce_wall_s``, ``reproduce_warm_wall_s``: ``memjax reproduce`` as a process, with an
   empty compilation cache and then again with the cache the first run left;
-  ``calibrate_wall_s``: ``memjax calibrate --steps 60``.
+  ``calibrate_wall_s``: ``memjax calibrate --steps 60``; ``reproduce_quick_wall_s``:
+  ``memjax.studies.reproduction.reproduce(quick=True)`` (2 s horizons, one road seed) in a fresh
+  process with an empty cache, and ``quick_over_full`` its ratio to the full run (the measure
+  by which the command's ``--quick`` was removed); ``stability_wall_s``: ``memjax stability``
+  (its defaults: 64 × 64 maps and the limit cycle) with an empty cache. ``targets`` holds
+  the wall times the project aims at on the 2-core machine (reproduce ≤ 30 s cold, calibrate
+  ≤ 45 s, stability ≤ 30 s, a quick run at most a third of the full run) and whether this run
+  met each.
 - ``sizing_wall_s``: the mem-inerter sizing of ``tests/studies/test_shimmy_sizing.py`` (30 Adam
   steps of ``memjax.studies.size_meminerter`` on ``memjax.models.shimmy.ride_objective`` over
   4 conditions of 2 s), compiled and converged, in a fresh process; ``grid_wall_s`` the
@@ -28,6 +35,7 @@ process or a public function, measured in one run of this script, one after the 
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import json
 import os
 import platform
@@ -145,6 +153,22 @@ def sweep(quick: bool) -> dict:
     }
 
 
+QUICK_REPRODUCE = """
+import sys
+from memjax.studies.reproduction import reproduce
+reproduce(out=sys.argv[1], quick=True, progress=False)
+"""
+
+
+def _quick_reproduce(out: Path, env: dict) -> float:
+    start = time.perf_counter()
+    done = subprocess.run([sys.executable, "-c", QUICK_REPRODUCE, str(out)], env=env,
+                          capture_output=True, text=True, timeout=3600)
+    if done.returncode != 0:
+        raise RuntimeError(done.stderr[-3000:])
+    return time.perf_counter() - start
+
+
 def _command(args: list[str], env: dict) -> float:
     start = time.perf_counter()
     out = subprocess.run([sys.executable, "-m", "memjax.cli", *args], env=env,
@@ -155,19 +179,39 @@ def _command(args: list[str], env: dict) -> float:
     return wall
 
 
+#: Wall-time targets of the commands on the 2-core machine [s] (``quick_over_full``: a ratio).
+TARGETS = {"reproduce_wall_s": 30.0, "calibrate_wall_s": 45.0, "stability_wall_s": 30.0,
+           "quick_over_full": 1 / 3}
+
+
 def command_line(quick: bool) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
-        env = _env(MEMJAX_CACHE_DIR=str(Path(tmp) / "cache"))
-        extra = ["--quick"] if quick else []
-        cold = _command(["reproduce", "--out", str(Path(tmp) / "r1"), "--no-progress", *extra],
-                        env)
-        warm = _command(["reproduce", "--out", str(Path(tmp) / "r2"), "--no-progress", *extra],
-                        env)
+        def cache(name):
+            return _env(MEMJAX_CACHE_DIR=str(Path(tmp) / name))
+
+        env = cache("cache")
+        if quick:
+            cold = _quick_reproduce(Path(tmp) / "r1", env)
+            warm = _quick_reproduce(Path(tmp) / "r2", env)
+        else:
+            cold = _command(["reproduce", "--out", str(Path(tmp) / "r1"), "--no-progress"], env)
+            warm = _command(["reproduce", "--out", str(Path(tmp) / "r2"), "--no-progress"], env)
         steps = "3" if quick else "60"
         calib = _command(["calibrate", "--out", str(Path(tmp) / "c"), "--steps", steps,
                           "--no-progress"], env)
-    return {"reproduce_wall_s": cold, "reproduce_warm_wall_s": warm, "calibrate_wall_s": calib,
-            "calibrate_steps": int(steps), "quick": quick}
+        result = {"reproduce_wall_s": cold, "reproduce_warm_wall_s": warm,
+                  "calibrate_wall_s": calib, "calibrate_steps": int(steps), "quick": quick}
+        if not quick:
+            result["reproduce_quick_wall_s"] = _quick_reproduce(Path(tmp) / "r3",
+                                                                cache("cache_quick"))
+            result["quick_over_full"] = result["reproduce_quick_wall_s"] / cold
+            result["stability_wall_s"] = _command(
+                ["stability", "--out", str(Path(tmp) / "s"), "--no-progress"],
+                cache("cache_stability"))
+            result["targets"] = {k: {"target": t, "measured": result[k],
+                                     "met": bool(result[k] <= t)}
+                                 for k, t in TARGETS.items()}
+    return result
 
 
 def sizing(quick: bool) -> dict:
@@ -180,10 +224,17 @@ def main() -> None:
     parser.add_argument("--out", default=str(HERE / "studies.json"))
     parser.add_argument("--only", choices=("sweep", "cli", "sizing"), default=None)
     args = parser.parse_args()
-    results = {"machine": {"platform": platform.platform(), "processor": platform.processor(),
-                           "cpu_count": os.cpu_count(), "python": platform.python_version(),
-                           "load_average_start": os.getloadavg()},
-               "quick": args.quick}
+    machine = {"platform": platform.platform(), "processor": platform.processor(),
+               "cpu_count": os.cpu_count(), "python": platform.python_version(),
+               "load_average_start": os.getloadavg(),
+               "versions": {p: importlib.metadata.version(p) for p in ("memjax", "jax",
+                                                                      "diffrax")},
+               "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+    results = {"machine": machine, "quick": args.quick}
+    if args.only and Path(args.out).exists():
+        # one section rerun: the others are kept, each section with the machine it ran on
+        results = json.loads(Path(args.out).read_text())
+        results.setdefault("machine_by_section", {})[args.only] = machine
     if args.only in (None, "sweep"):
         results["sweep"] = sweep(args.quick)
         print(json.dumps(results["sweep"], indent=1))
@@ -193,7 +244,7 @@ def main() -> None:
     if args.only in (None, "sizing"):
         results["sizing"] = sizing(args.quick)
         print(json.dumps(results["sizing"], indent=1))
-    results["machine"]["load_average_end"] = os.getloadavg()
+    machine["load_average_end"] = os.getloadavg()
     Path(args.out).write_text(json.dumps(results, indent=1) + "\n")
 
 

@@ -97,7 +97,6 @@ def _parser() -> argparse.ArgumentParser:
                        "and 10 into an output folder (CSV, Markdown, PNG, summary.json).")
     p.add_argument("--out", default="reproduce_out", type=planned_folder,
                    help="output folder, created if missing (default: %(default)s)")
-    p.add_argument("--quick", action="store_true", help="2 s horizons: a smoke test only")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=reproduce)
     p = sub.add_parser("calibrate", help="fit the unstated pulse parameters to Table 4",

@@ -15,7 +15,7 @@ def reproduce(args) -> int:
     from ..studies.reproduction import reproduce as run
 
     make_folder(args.out)
-    summary = run(out=args.out, quick=args.quick, progress=not args.no_progress)
+    summary = run(out=args.out, progress=not args.no_progress)
     lo4, hi4 = summary["table4_error_range"]
     lo5, hi5 = summary["table5_error_range"]
     p4, p5 = summary["paper_table4_error_range"], summary["paper_table5_error_range"]

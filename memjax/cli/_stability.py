@@ -46,6 +46,8 @@ def add_parser(subparsers):
                    help="the model variant in which the suspension acts back on the steering")
     p.add_argument("--no-limit-cycle", action="store_true",
                    help="skip the long simulations above the critical speed")
+    p.add_argument("--no-progress", action="store_true",
+                   help="do not announce the phases on stderr")
     p.add_argument("--damped-variant", action="store_true",
                    help="also fit the parallel suspension damper c_p to Table 5 and rerun "
                    "Tables 4-5 with it (a few minutes)")
@@ -66,13 +68,14 @@ def run(args) -> int:
     base = shimmy.ShimmyParams(reciprocal_caster_torque=args.reciprocal_caster_torque)
     summary = stability_report(args.out, base=base, v_min=args.v_min, v_max=args.v_max,
                                n_speeds=args.n_speeds, n_values=args.n_values,
-                               limit_cycle=not args.no_limit_cycle)
+                               limit_cycle=not args.no_limit_cycle,
+                               progress=not args.no_progress)
     for load, crossings in summary["critical_speeds"].items():
         print(stability_sentence(load, summary["sprung_mass_kg"][load], crossings,
                                  summary["stable_at_v_min"][load], args.v_min, args.v_max))
     files = list(summary["files"])
     if args.damped_variant:
-        rep = damped_report(args.out)
+        rep = damped_report(args.out, progress=not args.no_progress)
         files += ["damped_variant.json", "damped_variant.md"]
         print(f"parallel damper fitted to Table 5: c_p = {rep['c_p']:.0f} N·s/m "
               f"(loss {rep['fit']['loss_at_c_p']:.3f})")

@@ -12,7 +12,7 @@ import pytest
 CASES = {
     "reproduce_unknown_option": (("reproduce", "--bogus"),
                                  "unrecognized arguments: --bogus"),
-    "reproduce_unknown_option_after_out": (("reproduce", "--out", "r", "--quick", "--bogus"),
+    "reproduce_unknown_option_after_out": (("reproduce", "--out", "r", "--no-progress", "--bogus"),
                                            "unrecognized arguments: --bogus"),
     "reproduce_out_is_a_file": (("reproduce", "--out", "FILE"),
                                 "argument --out: 'FILE' exists and is not a folder"),

@@ -116,7 +116,7 @@ def test_reproduction_outputs_mark_stopped_cases_consistently(tmp_path, monkeypa
                "paper_table5_error_range": [0.0517, 0.1723], "table4_stopped": listed,
                "table5_stopped": {}, "elapsed_s": {"total": 1.0}, "files": []}
     monkeypatch.setattr("memjax.studies.reproduction.reproduce", lambda **kw: summary)
-    args = type("Args", (), {"out": tmp_path, "quick": True, "no_progress": True})()
+    args = type("Args", (), {"out": tmp_path, "no_progress": True})()
     assert _commands.reproduce(args) == 0
     printed = capsys.readouterr().out
     assert "Table 4 (pulse, PTP) 10.00%-10.00%" in printed and "250" not in printed

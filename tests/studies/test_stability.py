@@ -268,3 +268,26 @@ def test_parallel_damper_reduces_random_road_response():
     for name in ("SWS_L", "SWS_R", "DTL_L", "DTL_R"):
         low, high = r["values"][1][name]
         assert high < 0.8 * low, name
+
+
+@pytest.mark.slow
+def test_report_lists_every_file_it_writes_and_announces_each_phase(tmp_path, capsys):
+    """`stability_report` on a small grid: the summary's ``files`` are exactly the files in
+    the folder (no temporary left), ``stability.json`` holds the same summary, and each of
+    the five phases (no limit cycle) is announced on stderr with its duration (slow: about
+    50 s, all compilation)."""
+    import json
+
+    out = tmp_path / "st"
+    summary = st.stability_report(str(out), v_min=5.0, v_max=40.0, n_speeds=4, n_values=2,
+                                  limit_cycle=False, progress=True)
+    assert sorted(summary["files"]) == sorted(p.name for p in out.iterdir())
+    assert summary["files"][-1] == "stability.json"
+    saved = json.loads((out / "stability.json").read_text())
+    assert saved["files"] == summary["files"]
+    assert saved["critical_speeds"] == summary["critical_speeds"]
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert [line.split(" [")[1].split("]")[0] for line in lines] == [f"{k}/5" for k in
+                                                                     range(1, 6)]
+    assert all(line.startswith("memjax stability [") and line.endswith(" s)")
+               for line in lines)

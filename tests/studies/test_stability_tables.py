@@ -69,3 +69,25 @@ def test_wrote_line_lists_every_file():
 def test_case_label_is_words():
     assert case_label(1) == "class A, 30 m/s, no load"
     assert case_label("3h") == "class B, 30 m/s, half load"
+
+
+def test_phases_count_and_time_each_phase():
+    import io as _io
+    import re
+
+    from memjax.studies._progress import Phases
+
+    stream = _io.StringIO()
+    phases = Phases("job", 2, True, stream)
+    with phases("first"):
+        pass
+    with phases("second"):
+        pass
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 2
+    assert re.fullmatch(r"job \[1/2\] first \.\.\. \d+\.\d s \(total \d+\.\d s\)", lines[0])
+    assert lines[1].startswith("job [2/2] second ... ")
+    quiet = _io.StringIO()
+    with Phases("job", 1, False, quiet)("only"):
+        pass
+    assert quiet.getvalue() == ""

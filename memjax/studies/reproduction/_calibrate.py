@@ -58,6 +58,7 @@ from ...models.shimmy import (
     system_for,
 )
 from .. import write_json, write_text
+from .._progress import Phases
 from ._cases import LABELS, LOADS, UNITS, pulse_cases, stack_cases
 
 #: Adam learning rate on the unconstrained variables.
@@ -261,9 +262,11 @@ def calibrate(out="reproduce_out", steps: int = 60, progress: bool = True, *,
     save()
     # Both methods at the fitted values, with the settings of `memjax reproduce` (adaptive steps,
     # 1 ms samples): the integrated values check the fit, the errors compare with the paper's.
-    at_fit = pulse_cases(keep_series=(), pulse_length=fitted["pulse_length"],
-                         J_br=fitted["J_br"], theta1_0=fitted["theta0"],
-                         theta2_0=fitted["theta0"], theta3_0=fitted["theta3_0"])
+    with Phases("memjax calibrate", 1, progress)("both methods at the fitted values "
+                                                  "(adaptive runs, compiling)"):
+        at_fit = pulse_cases(keep_series=(), pulse_length=fitted["pulse_length"],
+                             J_br=fitted["J_br"], theta1_0=fitted["theta0"],
+                             theta2_0=fitted["theta0"], theta3_0=fitted["theta3_0"])
     report["methods_at_fit"] = {
         load: {"status": r.message, "integrated": r.integrated, "classical": r.classical,
                "error": r.error, "paper_error": {k: TABLE4[load][k][2] for k in INDICATORS}}

@@ -191,6 +191,9 @@ def _case_json(r: CaseResult) -> dict:
 
 
 def _tqdm(total, enabled):
+    """The runs' bar, without a rate or an estimate of the end: the runs complete in a few
+    blocks (a method's batch at a time), each mostly compilation, so no rate would be honest."""
     from .._progress import tqdm
 
-    return tqdm(total=total, unit="run", desc="memjax reproduce", disable=not enabled)
+    return tqdm(total=total, unit="run", desc="memjax reproduce", disable=not enabled,
+                bar_format="{desc}: {n_fmt}/{total_fmt} runs |{bar}| {elapsed}{postfix}")

@@ -16,8 +16,8 @@ cases and indicators of ``log(RMS_sim / RMS_paper)²``. It is a fit, not a repro
 
 from __future__ import annotations
 
-import json
 import os
+from pathlib import Path
 
 import equinox as eqx
 import jax
@@ -26,6 +26,8 @@ import numpy as np
 
 from memjax.models import shimmy
 
+from .._atomic import write_json, write_text
+from .._progress import Phases
 from ..reproduction import RANDOM_CASES, STOP_MARGIN, stack_cases
 
 #: The reproduction's random-road cases (Table 5's and "3h", the half load of Fig 13), keyed
@@ -215,21 +217,26 @@ def damped_markdown(rep: dict, printed: dict | None = None) -> str:
     return "\n".join(lines)
 
 
-def damped_report(out: str, *, values=(4000.0, 5000.0, 6000.0, 8000.0), seed: int = 0) -> dict:
+def damped_report(out: str, *, values=(4000.0, 5000.0, 6000.0, 8000.0), seed: int = 0,
+                  progress: bool = False) -> dict:
     """Fit ``c_p`` (:func:`fit_parallel_damper`), rerun Tables 4-5 with it
-    (:func:`damped_reproduction`) and write ``damped_variant.json``/``.md`` into `out`.
+    (:func:`damped_reproduction`) and write ``damped_variant.json``/``.md`` into `out`
+    (atomically); `progress` announces each of the three phases on stderr.
 
     **Returns:**
 
     The report (what the JSON holds).
     """
     os.makedirs(out, exist_ok=True)
-    fit = fit_parallel_damper(values, seed=seed)
-    rep = damped_reproduction(fit["c_p"], seed=seed)
-    printed = random_rms([0.0], seed=seed)
+    phases = Phases("memjax stability --damped-variant", 3, progress)
+    with phases(f"fit of c_p to Table 5 ({len(values)} values)"):
+        fit = fit_parallel_damper(values, seed=seed)
+    with phases(f"Tables 4-5 with c_p = {fit['c_p']:.0f} N·s/m"):
+        rep = damped_reproduction(fit["c_p"], seed=seed)
+    with phases("Table 5 of the printed model (c_p = 0)"):
+        printed = random_rms([0.0], seed=seed)
     rep["fit"] = fit
-    with open(os.path.join(out, "damped_variant.json"), "w") as f:
-        json.dump(rep, f, indent=1, default=str)
-    with open(os.path.join(out, "damped_variant.md"), "w") as f:
-        f.write(damped_markdown(rep, printed))
+    write_json(Path(out) / "damped_variant.json",
+               jax.tree.map(lambda x: np.asarray(x) if isinstance(x, jax.Array) else x, rep))
+    write_text(Path(out) / "damped_variant.md", damped_markdown(rep, printed))
     return rep

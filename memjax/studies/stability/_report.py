@@ -4,13 +4,15 @@ limit-cycle amplitudes (what ``memjax stability`` writes)."""
 
 from __future__ import annotations
 
-import json
 import os
+from pathlib import Path
 
 import numpy as np
 
 from memjax.models import shimmy
 
+from .._atomic import atomic_write, write_json, write_text
+from .._progress import Phases
 from ._critical import critical_speed, critical_speed_brackets
 from ._limit_cycle import limit_cycle_amplitudes
 from ._modal import mode_table, table_csv, table_markdown
@@ -52,6 +54,10 @@ def _figure():
     return Figure(figsize=(6.4, 4.4), dpi=100)
 
 
+def _save(fig, path) -> None:
+    atomic_write(Path(path), lambda tmp: fig.savefig(tmp, format="png"))
+
+
 def plot_map(m, ylabel: str, yscale: float, path: str, title: str) -> None:
     """Steering abscissa over speed × parameter, with its zero contour (critical speeds)."""
     fig = _figure()
@@ -67,7 +73,7 @@ def plot_map(m, ylabel: str, yscale: float, path: str, title: str) -> None:
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=9)
     fig.tight_layout()
-    fig.savefig(path)
+    _save(fig, path)
 
 
 def plot_root_locus(params, speeds, path: str) -> None:
@@ -91,7 +97,7 @@ def plot_root_locus(params, speeds, path: str) -> None:
     ax.set_title(f"root locus of the steering modes, m_b = {float(params.m_b):.0f} kg",
                  fontsize=9)
     fig.tight_layout()
-    fig.savefig(path)
+    _save(fig, path)
 
 
 def plot_limit_cycle(result, vc, path: str, load: str, sprung_mass: float) -> None:
@@ -113,12 +119,13 @@ def plot_limit_cycle(result, vc, path: str, load: str, sprung_mass: float) -> No
                  f"(m_b = {sprung_mass:.0f} kg)", fontsize=9)
     ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
-    fig.savefig(path)
+    _save(fig, path)
 
 
 def stability_report(out: str, *, base: shimmy.ShimmyParams | None = None,
                      v_min: float = 2.0, v_max: float = 80.0, n_speeds: int = 64,
-                     n_values: int = 64, limit_cycle: bool = True) -> dict:
+                     n_values: int = 64, limit_cycle: bool = True,
+                     progress: bool = False) -> dict:
     """Write the stability study of the shimmy model into `out`.
 
     Files: ``modal_table.csv``/``.md`` (three loads × both methods), ``stability_map_load.png``
@@ -133,6 +140,7 @@ def stability_report(out: str, *, base: shimmy.ShimmyParams | None = None,
       replaced by the paper's loads.
     - `v_min`, `v_max`, `n_speeds`: speed grid [m/s]; `n_values`: points on the second axis.
     - `limit_cycle`: also run the long simulations above the full-load critical speed.
+    - `progress`: announce each phase and its duration on stderr (:class:`Phases`).
 
     **Returns:**
 
@@ -140,7 +148,8 @@ def stability_report(out: str, *, base: shimmy.ShimmyParams | None = None,
     crossings ``{"kind": "loss"/"regain", "speed"}``), ``stable_at_v_min`` (per load: whether
     straight running is stable at the lowest speed, which with the crossings says where it is
     stable), ``sprung_mass_kg`` (per load), ``least_damped``, ``limit_cycle`` (if run) and
-    ``files`` (the names of the files written into `out`, in order).
+    ``files`` (the names of the files written into `out`, in order). Every file is written
+    atomically.
     """
     os.makedirs(out, exist_ok=True)
     base = shimmy.ShimmyParams() if base is None else base
@@ -150,56 +159,69 @@ def stability_report(out: str, *, base: shimmy.ShimmyParams | None = None,
         files.append(name)
         return os.path.join(out, name)
 
-    rows = modal_tables(base)
-    with open(path("modal_table.csv"), "w") as f:
-        f.write(table_csv(rows))
-    with open(path("modal_table.md"), "w") as f:
-        f.write(table_markdown(rows, extra=("load", "method")))
+    phases = Phases("memjax stability", 6 if limit_cycle else 5, progress)
+    with phases("modal tables (3 loads x 2 methods)"):
+        rows = modal_tables(base)
+        write_text(path("modal_table.csv"), table_csv(rows))
+        write_text(path("modal_table.md"), table_markdown(rows, extra=("load", "method")))
     speeds = np.linspace(v_min, v_max, n_speeds)
     loads = np.linspace(shimmy.SPRUNG_MASS["none"], shimmy.SPRUNG_MASS["full"], n_values)
-    m = stability_map(base, speeds, loads)
-    plot_map(m, "sprung mass m_b [kg]", 1.0, path("stability_map_load.png"),
-             "speed × load (black: critical speed)")
+    with phases(f"stability map, speed x load ({n_speeds} x {n_values})"):
+        m = stability_map(base, speeds, loads)
+        plot_map(m, "sprung mass m_b [kg]", 1.0, path("stability_map_load.png"),
+                 "speed × load (black: critical speed)")
     full = base.with_load(shimmy.SPRUNG_MASS["full"])
-    trails = np.linspace(0.02, 0.12, n_values)
-    mt = stability_map(full, speeds, trails, setter=with_trail)
-    plot_map(mt, "pneumatic trail e [mm]", 1e3, path("stability_map_trail.png"),
-             "speed × trail, full load (black: critical speed)")
-    plot_root_locus(full, np.linspace(v_min, v_max, 60), path("root_locus.png"))
+    with phases(f"stability map, speed x trail ({n_speeds} x {n_values})"):
+        trails = np.linspace(0.02, 0.12, n_values)
+        mt = stability_map(full, speeds, trails, setter=with_trail)
+        plot_map(mt, "pneumatic trail e [mm]", 1e3, path("stability_map_trail.png"),
+                 "speed × trail, full load (black: critical speed)")
+    with phases("root locus (60 speeds)"):
+        plot_root_locus(full, np.linspace(v_min, v_max, 60), path("root_locus.png"))
     summary = dict(v_range=[v_min, v_max], critical_speeds={}, stable_at_v_min={},
                    sprung_mass_kg=dict(shimmy.SPRUNG_MASS), least_damped={})
-    for load, mass in shimmy.SPRUNG_MASS.items():
-        p = base.with_load(mass)
-        crossings = []
-        for lo, hi, kind in critical_speed_brackets(p, speeds):
-            crossings.append(dict(kind=kind, speed=float(critical_speed(p, lo, hi))))
-        summary["critical_speeds"][load] = crossings
-        summary["stable_at_v_min"][load] = bool(steering_abscissa(with_speed(p, v_min)) < 0)
-        column = int(np.argmin(np.abs(loads - mass)))
-        summary["least_damped"][load] = dict(
-            max_steering_abscissa=float(np.max(m.steering_abscissa[:, column])),
-            min_steering_damping=float(np.min(m.steering_damping[:, column])),
-            at_speed=float(speeds[int(np.argmax(m.steering_abscissa[:, column]))]))
+    with phases("critical speeds (3 loads)"):
+        for load, mass in shimmy.SPRUNG_MASS.items():
+            p = base.with_load(mass)
+            crossings = []
+            for lo, hi, kind in critical_speed_brackets(p, speeds):
+                crossings.append(dict(kind=kind, speed=float(critical_speed(p, lo, hi))))
+            summary["critical_speeds"][load] = crossings
+            summary["stable_at_v_min"][load] = bool(
+                steering_abscissa(with_speed(p, v_min)) < 0)
+            column = int(np.argmin(np.abs(loads - mass)))
+            summary["least_damped"][load] = dict(
+                max_steering_abscissa=float(np.max(m.steering_abscissa[:, column])),
+                min_steering_damping=float(np.min(m.steering_damping[:, column])),
+                at_speed=float(speeds[int(np.argmax(m.steering_abscissa[:, column]))]))
     loss = [c["speed"] for c in summary["critical_speeds"]["full"] if c["kind"] == "loss"]
-    if limit_cycle and loss:
-        vc = loss[0]
-        offsets = np.array([0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0])
-        # started near the cycle (0.03 rad), so that the slow runs close to v_c settle
-        res = limit_cycle_amplitudes(full, vc + offsets, t1=200.0, theta0=0.03, window=10.0)
-        below = vc - np.array([0.25, 0.5, 1.0, 2.0])
-        big = limit_cycle_amplitudes(full, below, t1=200.0, theta0=0.1, window=10.0)
-        exponent = np.polyfit(np.log(offsets[:3]), np.log(res["amplitude"][:3]), 1)[0]
-        summary["limit_cycle"] = dict(
-            critical_speed=vc, speeds=(vc + offsets).tolist(),
-            amplitude_rad=res["amplitude"].tolist(), settled=res["settled"].tolist(),
-            amplitude_exponent=float(exponent),
-            below_from_0p1_rad=dict(speeds=below.tolist(),
-                                    amplitude_after_200s=big["amplitude"].tolist()),
-            # supercritical: a ∝ (v − v_c)^½ from zero, and no large cycle below v_c
-            supercritical=bool(0.3 < exponent < 0.7 and np.all(big["amplitude"] < 1e-3)),
-        )
-        plot_limit_cycle(res, vc, path("limit_cycle.png"), "full", float(full.m_b))
+    if limit_cycle:
+        name = ("limit cycle (11 runs of 200 s, full load)" if loss
+                else "limit cycle: none (no critical speed at full load)")
+        with phases(name):
+            if loss:
+                summary["limit_cycle"] = _limit_cycle(full, loss[0], path)
     summary["files"] = files
-    with open(path("stability.json"), "w") as f:
-        json.dump(summary, f, indent=1)
+    write_json(path("stability.json"), summary)
     return summary
+
+
+def _limit_cycle(full, vc, path) -> dict:
+    """Limit-cycle amplitudes above the full-load critical speed `vc`, and the check below it
+    (``stability.json``'s ``limit_cycle``); plots ``limit_cycle.png``."""
+    offsets = np.array([0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0])
+    # started near the cycle (0.03 rad), so that the slow runs close to v_c settle
+    res = limit_cycle_amplitudes(full, vc + offsets, t1=200.0, theta0=0.03, window=10.0)
+    below = vc - np.array([0.25, 0.5, 1.0, 2.0])
+    big = limit_cycle_amplitudes(full, below, t1=200.0, theta0=0.1, window=10.0)
+    exponent = np.polyfit(np.log(offsets[:3]), np.log(res["amplitude"][:3]), 1)[0]
+    plot_limit_cycle(res, vc, path("limit_cycle.png"), "full", float(full.m_b))
+    return dict(
+        critical_speed=vc, speeds=(vc + offsets).tolist(),
+        amplitude_rad=res["amplitude"].tolist(), settled=res["settled"].tolist(),
+        amplitude_exponent=float(exponent),
+        below_from_0p1_rad=dict(speeds=below.tolist(),
+                                amplitude_after_200s=big["amplitude"].tolist()),
+        # supercritical: a ∝ (v − v_c)^½ from zero, and no large cycle below v_c
+        supercritical=bool(0.3 < exponent < 0.7 and np.all(big["amplitude"] < 1e-3)),
+    )
