@@ -4,6 +4,7 @@ chunks, with on-disk resume, shared by the tasks of a job array or the processes
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import logging
 from collections.abc import Callable, Mapping, Sequence
@@ -251,6 +252,57 @@ def run_sweep(
     ``figure4_member`` and ``shimmy_fractional_member`` are ones), or attributes set on a
     plain function.
     """
+    plan = _plan(fn, grid_or_list, chunk_size, store, devices, shard, overwrite, fn_key,
+                 metadata)
+    chunk_store = None
+    if store is not None:
+        identity = sweep_identity(fn, plan.spec.fingerprint(), plan.chunk, fn_key=fn_key,
+                                  metadata=metadata)
+        chunk_store = ChunkStore(store, {"fingerprint": digest(identity), "identity": identity,
+                                         "n_members": plan.n,
+                                         "parameters": list(plan.members)},
+                                 shared=plan.n_owners > 1, overwrite=overwrite)
+    try:
+        results, computed = _compute(fn, plan, chunk_store, progress, on_chunk)
+        results = _gather(plan, chunk_store, results)
+        if results is None:
+            return None
+        return _assemble(fn, plan, chunk_store, results, computed)
+    finally:
+        if chunk_store is not None:
+            chunk_store.close()
+
+
+@dataclasses.dataclass(frozen=True)
+class _Plan:
+    """What a sweep will compute, where, and which share of it is this caller's."""
+
+    spec: AbstractSpec
+    members: dict[str, np.ndarray]
+    chunk: int  # members per chunk, a multiple of the devices
+    sharding: NamedSharding
+    n_dev: int
+    rank: int  # this caller's share: chunks i with i % n_owners == rank
+    n_owners: int
+    n_processes: int
+    shard: tuple[int, int] | None
+
+    @property
+    def n(self) -> int:
+        return self.spec.size
+
+    @property
+    def n_chunks(self) -> int:
+        return -(-self.n // self.chunk)
+
+    def indices(self, i: int) -> np.ndarray:
+        return np.arange(i * self.chunk, min((i + 1) * self.chunk, self.n))
+
+
+def _plan(fn, grid_or_list, chunk_size, store, devices, shard, overwrite, fn_key,
+          metadata) -> _Plan:
+    """Check :func:`run_sweep`'s arguments (one `ValueError` each) and lay out the chunks over
+    the devices and the callers that share the sweep."""
     if not callable(fn):
         raise ValueError(f"fn must be callable, a function of one member (got "
                          f"{type(fn).__name__})")
@@ -274,19 +326,10 @@ def run_sweep(
         raise ValueError("devices must be this process's own (jax.local_devices()): under "
                          "jax.distributed each process computes its chunks on its own devices")
     n_dev = len(devices)
-    chunk = -(-int(chunk_size) // n_dev) * n_dev
-    sharding = NamedSharding(Mesh(np.array(devices), ("batch",)), PartitionSpec("batch"))
-
     members = spec.members()
-    n = spec.size
-    n_chunks = -(-n // chunk)
     for reserved in (FAILED, STATUS, "case"):
         if reserved in members:
             raise ValueError(f"{reserved!r} cannot be a parameter name")
-
-    def indices(i):
-        return np.arange(i * chunk, min((i + 1) * chunk, n))
-
     if not isinstance(overwrite, bool):
         raise ValueError(f"overwrite must be True or False (got {overwrite!r})")
     if overwrite and (shard is not None or n_processes > 1):
@@ -294,22 +337,11 @@ def run_sweep(
                          "writer, not a shard of a job array or a jax.distributed process")
     if store is None and (overwrite or fn_key is not None or metadata is not None):
         raise ValueError("overwrite, fn_key and metadata describe a store: pass store= too")
-
-    results: list[dict[str, np.ndarray] | None] = [None] * n_chunks
-    chunk_store = None
-    identity = None
-    if store is not None:
-        identity = sweep_identity(fn, spec.fingerprint(), chunk, fn_key=fn_key,
-                                  metadata=metadata)
-        chunk_store = ChunkStore(store, {"fingerprint": digest(identity), "identity": identity,
-                                         "n_members": n, "parameters": list(members)},
-                                 shared=n_owners > 1, overwrite=overwrite)
-    try:
-        return _run(fn, spec, chunk, chunk_store, results, indices, members, sharding, rank,
-                    n_owners, n_processes, shard, progress, on_chunk, n_dev)
-    finally:
-        if chunk_store is not None:
-            chunk_store.close()
+    return _Plan(spec=spec, members=members, chunk=-(-int(chunk_size) // n_dev) * n_dev,
+                 sharding=NamedSharding(Mesh(np.array(devices), ("batch",)),
+                                        PartitionSpec("batch")),
+                 n_dev=n_dev, rank=rank, n_owners=n_owners, n_processes=n_processes,
+                 shard=shard)
 
 
 def _verified(chunk_store, i, index):
@@ -323,29 +355,30 @@ def _verified(chunk_store, i, index):
         return None
 
 
-def _run(fn, spec, chunk, chunk_store, results, indices, members, sharding, rank, n_owners,
-         n_processes, shard, progress, on_chunk, n_dev):
-    """The body of :func:`run_sweep` once its inputs are checked and its store is open (and
-    locked): verify the stored chunks, compute this caller's missing ones, assemble."""
-    n, n_chunks = spec.size, len(results)
+def _compute(fn, plan: _Plan, chunk_store, progress, on_chunk):
+    """This caller's chunks: those in the store verified, the missing ones computed (and
+    stored). Returns the chunks' outputs (``None`` for other callers' chunks) and how many
+    were computed."""
+    results: list[dict[str, np.ndarray] | None] = [None] * plan.n_chunks
     if chunk_store is not None:
-        for i in chunk_store.finished(n_chunks):  # every stored chunk verified before use
-            results[i] = _verified(chunk_store, i, indices(i))
-    own = [i for i in range(n_chunks) if i % n_owners == rank]
+        for i in chunk_store.finished(plan.n_chunks):  # every stored chunk verified before use
+            results[i] = _verified(chunk_store, i, plan.indices(i))
+    own = [i for i in range(plan.n_chunks) if i % plan.n_owners == plan.rank]
     todo = [i for i in own if results[i] is None]
-
     names = None
+    desc = "sweep" if plan.n_owners == 1 else f"sweep {plan.rank}/{plan.n_owners}"
     with tqdm(total=len(own), initial=len(own) - len(todo), disable=not progress, unit="chunk",
-              desc="sweep" if n_owners == 1 else f"sweep {rank}/{n_owners}") as bar:
+              desc=desc) as bar:
         for i in todo:
-            index = indices(i)
-            padded = np.concatenate([index, np.full(chunk - index.size, index[-1])])
-            batch = _place({name: values[padded] for name, values in members.items()}, sharding)
+            index = plan.indices(i)
+            padded = np.concatenate([index, np.full(plan.chunk - index.size, index[-1])])
+            batch = _place({name: values[padded] for name, values in plan.members.items()},
+                           plan.sharding)
             outputs = _to_host(_run_chunk(fn, batch))
             outputs = {name: value[: index.size] for name, value in outputs.items()}
             if names is None:
                 names = set(outputs)
-                clash = names & (set(members) | {FAILED, "case"})
+                clash = names & (set(plan.members) | {FAILED, "case"})
                 if clash:
                     raise ValueError(f"outputs of fn must not be named like a parameter, "
                                      f"'case' or 'failed' (got {sorted(clash)})")
@@ -356,25 +389,37 @@ def _run(fn, spec, chunk, chunk_store, results, indices, members, sharding, rank
             if on_chunk is not None:
                 on_chunk(i, outputs)
             bar.update(1)
+    return results, len(todo)
 
-    if n_processes > 1:
+
+def _gather(plan: _Plan, chunk_store, results):
+    """Every chunk, the other callers' from the store once they are there (under
+    ``jax.distributed`` after all processes have stored theirs); ``None`` for a shard of a job
+    array while other shards' chunks are still missing."""
+    if plan.n_processes > 1:
         from jax.experimental import multihost_utils
 
         # Every process's chunks are on disk (atomic_write renames after fsync) once all of
         # them have passed this point.
         multihost_utils.sync_global_devices("memjax.run_sweep: chunks stored")
-    if chunk_store is not None:
-        for i in range(n_chunks):
-            if results[i] is None:
-                results[i] = _verified(chunk_store, i, indices(i))
-        missing = [i for i in range(n_chunks) if results[i] is None]
-        if missing and shard is not None:
-            return None
-        if missing:
-            raise ValueError(f"chunks {missing} of the store {str(chunk_store.directory)!r} "
-                             "are missing or damaged: run the sweep again to compute them")
-    loaded = n_chunks - len(todo)
+    if chunk_store is None:
+        return results
+    for i in range(plan.n_chunks):
+        if results[i] is None:
+            results[i] = _verified(chunk_store, i, plan.indices(i))
+    missing = [i for i in range(plan.n_chunks) if results[i] is None]
+    if missing and plan.shard is not None:
+        return None
+    if missing:
+        raise ValueError(f"chunks {missing} of the store {str(chunk_store.directory)!r} "
+                         "are missing or damaged: run the sweep again to compute them")
+    return results
 
+
+def _assemble(fn, plan: _Plan, chunk_store, results, computed: int) -> xr.Dataset:
+    """The labelled Dataset of all chunks, with the failure flags and summary (saved beside
+    the store's chunks by process 0)."""
+    n = plan.n
     keys = list(results[0])
     for i, result in enumerate(results):
         if list(result) != keys:
@@ -388,12 +433,12 @@ def _run(fn, spec, chunk, chunk_store, results, indices, members, sharding, rank
                          f"{outputs[STATUS].dtype})")
     failed = _member_failed(outputs, n)
     outputs[FAILED] = failed
-    attrs = {"chunk_size": chunk, "n_chunks": n_chunks,
-             "chunks_computed": len(todo), "chunks_loaded": loaded,
-             "n_failed": int(failed.sum()), "n_devices": n_dev}
+    attrs = {"chunk_size": plan.chunk, "n_chunks": plan.n_chunks,
+             "chunks_computed": computed, "chunks_loaded": plan.n_chunks - computed,
+             "n_failed": int(failed.sum()), "n_devices": plan.n_dev}
     if chunk_store is not None:
         attrs["store_fingerprint"] = chunk_store.fingerprint
-    dataset = _dataset(spec, outputs, attrs)
+    dataset = _dataset(plan.spec, outputs, attrs)
     _describe(dataset, fn)
     dataset.attrs["failures"] = failure_summary(dataset)
     logger.info("run_sweep: %s", dataset.attrs["failures"])
