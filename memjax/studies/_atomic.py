@@ -61,7 +61,7 @@ def write_text(path: Path, text: str) -> Path:
 
 
 def write_json(path: Path, data) -> Path:
-    """Write JSON atomically (NaN/inf as ``null``)."""
+    """Write JSON atomically (NaN/inf as ``null``; NumPy and JAX arrays as lists)."""
     return write_text(path, json.dumps(_jsonable(data), indent=2, ensure_ascii=False) + "\n")
 
 
@@ -76,4 +76,6 @@ def _jsonable(x):
         return int(x)
     if isinstance(x, np.ndarray):
         return _jsonable(x.tolist())
+    if hasattr(x, "__array__") and not isinstance(x, (str, bytes)):  # a JAX array
+        return _jsonable(np.asarray(x).tolist())
     return x

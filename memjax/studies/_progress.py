@@ -29,9 +29,10 @@ class Phases:
     countable steps, so no rate and no estimate of its end that could be trusted; each line says
     which phase of how many is running and, when it ends, how long it took::
 
-        memjax stability [2/7] stability map, speed x load (64 x 64) ... 6.1 s (total 9.8 s)
+        memjax stability [2/6] stability map, speed x load (64 x 64) ... N.N s (total N.N s)
 
-    Use as ``phases = Phases("memjax stability", 7, enabled)`` and ``with phases("name"): ...``.
+    Use as ``phases = Phases("memjax stability", 6, enabled)`` and ``with phases("name"): ...``.
+    A phase that raises ends its line with ``failed after N.N s`` before the error propagates.
     """
 
     def __init__(self, name: str, total: int, enabled: bool = True, stream=None):
@@ -47,7 +48,13 @@ class Phases:
         if self.enabled:
             print(f"{self.name} [{self.done}/{self.total}] {phase} ...", end=" ",
                   file=self.stream, flush=True)
-        yield
+        try:
+            yield
+        except BaseException:
+            if self.enabled:
+                print(f"failed after {time.perf_counter() - begin:.1f} s", file=self.stream,
+                      flush=True)
+            raise
         if self.enabled:
             now = time.perf_counter()
             print(f"{now - begin:.1f} s (total {now - self.start:.1f} s)", file=self.stream,

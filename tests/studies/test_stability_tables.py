@@ -5,6 +5,7 @@ import io
 
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from memjax.cli._stability import stability_sentence, wrote_line
 from memjax.studies import stability as st
@@ -87,6 +88,11 @@ def test_phases_count_and_time_each_phase():
     assert len(lines) == 2
     assert re.fullmatch(r"job \[1/2\] first \.\.\. \d+\.\d s \(total \d+\.\d s\)", lines[0])
     assert lines[1].startswith("job [2/2] second ... ")
+    failing = _io.StringIO()
+    with pytest.raises(RuntimeError):
+        with Phases("job", 1, True, failing)("broken"):
+            raise RuntimeError("x")
+    assert re.fullmatch(r"job \[1/1\] broken \.\.\. failed after \d+\.\d s\n", failing.getvalue())
     quiet = _io.StringIO()
     with Phases("job", 1, False, quiet)("only"):
         pass

@@ -26,8 +26,7 @@ import numpy as np
 
 from memjax.models import shimmy
 
-from .._atomic import write_json, write_text
-from .._progress import Phases
+from ..internal import Phases, write_json, write_text
 from ..reproduction import RANDOM_CASES, STOP_MARGIN, stack_cases
 
 #: The reproduction's random-road cases (Table 5's and "3h", the half load of Fig 13), keyed
@@ -236,7 +235,6 @@ def damped_report(out: str, *, values=(4000.0, 5000.0, 6000.0, 8000.0), seed: in
     with phases("Table 5 of the printed model (c_p = 0)"):
         printed = random_rms([0.0], seed=seed)
     rep["fit"] = fit
-    write_json(Path(out) / "damped_variant.json",
-               jax.tree.map(lambda x: np.asarray(x) if isinstance(x, jax.Array) else x, rep))
+    write_json(Path(out) / "damped_variant.json", rep)
     write_text(Path(out) / "damped_variant.md", damped_markdown(rep, printed))
     return rep
