@@ -100,6 +100,44 @@ def test_the_walk_catches_a_private_import():
                               "memjax.models.shimmy._indicators", False, "models")
 
 
+def _owner_of_private(target: str, names=()):
+    """The package whose private module or name `target` (with `names`) reaches, or None."""
+    parts = target.split(".")
+    for i, part in enumerate(parts):
+        if part.startswith("_") and not part.startswith("__"):
+            return ".".join(parts[:i])
+    if any(n.startswith("_") and not n.startswith("__") for n in names if n != "*"):
+        return target
+    return None
+
+
+def _crossings_of(source, module, is_package):
+    """Private modules or names of another package than the importer's own."""
+    package = module if is_package else module.rpartition(".")[0]
+    return [f"{module}: imports {target} {list(names) or ''}".rstrip()
+            for target, names in _imports(source, module, is_package)
+            if target.startswith("memjax")
+            and _owner_of_private(target, names) not in (None, package)]
+
+
+def test_private_modules_are_used_by_their_own_package_only():
+    """Within a layer too: a sub-package (``studies.stability``, ``models.shimmy``) reaches the
+    helpers of its parent through their public or ``internal`` names, not their private
+    modules (``studies._atomic``)."""
+    bad = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        bad += _crossings_of(path.read_text(), _module_name(path), path.name == "__init__.py")
+    assert not bad, "\n".join(bad)
+
+
+def test_the_package_walk_catches_a_crossing():
+    assert _crossings_of("from .._atomic import write_json\n",
+                         "memjax.studies.stability._report", False)
+    assert not _crossings_of("from ..internal import write_json\n",
+                             "memjax.studies.stability._report", False)
+    assert not _crossings_of("from ._atomic import write_json\n", "memjax.studies._store", False)
+
+
 _CITED = re.compile(r"(?<![\w/.])((?:docs|tests|benchmarks|notebooks|memjax)/"
                     r"[\w./-]+\.(?:md|py|ipynb|json|toml|png))")
 

@@ -27,7 +27,7 @@ from ...engine import (
     simulate,
     simulate_batch,
 )
-from .._member import SweepMember
+from .. import SweepMember
 
 #: Default member parameters: the Table 1 device, and a mass, spring, damper and initial
 #: velocity for which the free response stays inside the usable stroke (the paper gives

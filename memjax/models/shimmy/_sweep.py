@@ -46,7 +46,7 @@ from ...engine import (
     simulate_batch,
     status_messages,
 )
-from .._member import SweepMember
+from .. import SweepMember
 from ._indicators import INDICATOR_UNITS, INDICATORS, indicator_signals
 from ._model import ROAD_SUBSTEPS, STROKE_CONSTRAINTS, ZW1, ZW2, integrated_system, strokes
 from ._params import SPRUNG_MASS, ShimmyParams

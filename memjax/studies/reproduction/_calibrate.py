@@ -57,8 +57,7 @@ from ...models.shimmy import (
     pulse_road,
     system_for,
 )
-from .. import write_json, write_text
-from .._progress import Phases
+from ..internal import Phases, write_json, write_text
 from ._cases import LABELS, LOADS, UNITS, pulse_cases, stack_cases
 
 #: Adam learning rate on the unconstrained variables.
@@ -151,7 +150,7 @@ def make_loss(loads=LOADS, *, duration: float = 5.0, steps: int = FIT_STEPS):
 
 
 def _tqdm(total, enabled):
-    from .._progress import tqdm
+    from ..internal import tqdm
 
     return tqdm(total=total, unit="step", desc="memjax calibrate", disable=not enabled)
 

@@ -94,9 +94,8 @@ def reproduce(out="reproduce_out", quick: bool = False, progress: bool = True,
 
     - `out`: output folder (created).
     - `quick`: 2 s horizons instead of 5 s (pulse) and 10 s (random), Table 5's seed only: a
-      smoke test for the test suite. It saves little (compilation dominates: 65 s against 78 s
-      for the full run in ``benchmarks/studies.json``), so ``memjax reproduce`` does not offer
-      it.
+      smoke test for the test suite. It compiles the same programs as the full run and so
+      saves little (docs/reproduction.md), which is why ``memjax reproduce`` does not offer it.
     - `progress`: show a tqdm bar over the runs (16, and 70 more for the seed median).
     - `seed`: key of the random roads (shared by all random cases).
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from memjax.models import shimmy
 
-from .._atomic import write_json, write_text
+from ..internal import write_json, write_text
 from ._response import frequency_response, output_psd
 from ._shimmy import shimmy_road_state_space, shimmy_state_space
 from ._table5 import exact_table5, fit_table5, gap_split, parallel_damper_scan

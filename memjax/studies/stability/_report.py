@@ -11,8 +11,7 @@ import numpy as np
 
 from memjax.models import shimmy
 
-from .._atomic import atomic_write, write_json, write_text
-from .._progress import Phases
+from ..internal import Phases, atomic_write, write_json, write_text
 from ._critical import critical_speed, critical_speed_brackets
 from ._limit_cycle import limit_cycle_amplitudes
 from ._modal import mode_table, table_csv, table_markdown
