@@ -195,7 +195,8 @@ def stability_report(out: str, *, base: shimmy.ShimmyParams | None = None,
                 at_speed=float(speeds[int(np.argmax(m.steering_abscissa[:, column]))]))
     loss = [c["speed"] for c in summary["critical_speeds"]["full"] if c["kind"] == "loss"]
     if limit_cycle:
-        name = ("limit cycle (11 runs of 200 s, full load)" if loss
+        runs = len(_ABOVE_VC) + len(_BELOW_VC)
+        name = (f"limit cycle ({runs} runs of 200 s, full load)" if loss
                 else "limit cycle: none (no critical speed at full load)")
         with phases(name):
             if loss:
@@ -205,13 +206,19 @@ def stability_report(out: str, *, base: shimmy.ShimmyParams | None = None,
     return summary
 
 
+#: Offsets from the critical speed [m/s] of the limit-cycle runs above it and of the check
+#: below it (no large cycle there).
+_ABOVE_VC = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
+_BELOW_VC = (0.25, 0.5, 1.0, 2.0)
+
+
 def _limit_cycle(full, vc, path) -> dict:
     """Limit-cycle amplitudes above the full-load critical speed `vc`, and the check below it
     (``stability.json``'s ``limit_cycle``); plots ``limit_cycle.png``."""
-    offsets = np.array([0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0])
+    offsets = np.array(_ABOVE_VC)
     # started near the cycle (0.03 rad), so that the slow runs close to v_c settle
     res = limit_cycle_amplitudes(full, vc + offsets, t1=200.0, theta0=0.03, window=10.0)
-    below = vc - np.array([0.25, 0.5, 1.0, 2.0])
+    below = vc - np.array(_BELOW_VC)
     big = limit_cycle_amplitudes(full, below, t1=200.0, theta0=0.1, window=10.0)
     exponent = np.polyfit(np.log(offsets[:3]), np.log(res["amplitude"][:3]), 1)[0]
     plot_limit_cycle(res, vc, path("limit_cycle.png"), "full", float(full.m_b))
