@@ -40,6 +40,7 @@ _jax.config.update("jax_enable_x64", True)
 from . import elements as elements  # noqa: E402
 from .engine import AbstractLagrangianSystem as AbstractLagrangianSystem  # noqa: E402
 from .engine import AbstractReduction as AbstractReduction  # noqa: E402
+from .engine import AuxLayout as AuxLayout  # noqa: E402
 from .engine import ClassicalLagrangian as ClassicalLagrangian  # noqa: E402
 from .engine import Each as Each  # noqa: E402
 from .engine import Extrema as Extrema  # noqa: E402

@@ -75,10 +75,21 @@ def test_layers_use_each_others_public_api_only():
     assert not bad, "\n".join(bad)
 
 
+def _user_violations_of(source, module):
+    """What a user's code (a benchmark, a notebook) may not import: private modules or names,
+    and the ``internal`` namespaces the layers share among themselves."""
+    bad = _violations_of(source, module, False, None)
+    bad += [f"{module}: imports {target} {list(names) or ''}".rstrip()
+            for target, names in _imports(source, module, False)
+            if target.startswith("memjax") and ("internal" in target.split(".")
+                                                or "internal" in names)]
+    return bad
+
+
 def test_benchmarks_and_notebooks_use_public_api_only():
     bad = []
     for path in sorted((ROOT / "benchmarks").glob("*.py")):
-        bad += _violations_of(path.read_text(), f"benchmarks.{path.stem}", False, None)
+        bad += _user_violations_of(path.read_text(), f"benchmarks.{path.stem}")
     for path in sorted((ROOT / "notebooks").glob("*.ipynb")):
         cells = json.loads(path.read_text())["cells"]
         for cell in cells:
@@ -86,8 +97,34 @@ def test_benchmarks_and_notebooks_use_public_api_only():
                 source = "".join(cell["source"])
                 source = "\n".join(line for line in source.splitlines()
                                    if not line.lstrip().startswith(("%", "!")))
-                bad += _violations_of(source, f"notebooks.{path.stem}", False, None)
+                bad += _user_violations_of(source, f"notebooks.{path.stem}")
     assert not bad, "\n".join(bad)
+
+
+def test_user_code_walk_catches_an_internal_import():
+    assert _user_violations_of("from memjax.studies.internal import write_json\n", "benchmarks.x")
+    assert _user_violations_of("from memjax.engine import internal\n", "benchmarks.x")
+    assert not _user_violations_of("from memjax.studies import run_sweep\n", "benchmarks.x")
+
+
+def test_the_shared_helpers_are_internal_not_public():
+    """The validators, atomic writes and mode helpers that layers share are reached through the
+    ``internal`` namespaces only; the public namespaces hold what a user calls."""
+    import memjax
+    import memjax.engine.internal
+    import memjax.studies.internal
+
+    helpers = {"engine": ["as_float_array", "as_float_arrays", "check_finite", "check_in_range",
+                          "check_nonnegative", "check_positive", "is_concrete"],
+               "studies": ["atomic_write", "write_json", "write_text", "resolve_mode",
+                           "adjoint_for", "AUTO_FORWARD_MAX", "Phases"]}
+    for layer, names in helpers.items():
+        public = getattr(memjax, layer)
+        internal = getattr(public, "internal")
+        for name in names:
+            assert hasattr(internal, name), (layer, name)
+            assert not hasattr(public, name), (layer, name)
+            assert not hasattr(memjax, name), name
 
 
 def test_the_walk_catches_a_private_import():

@@ -447,7 +447,8 @@ def sweep(args) -> int:
     import numpy as np
 
     from ..models.shimmy import shimmy_member
-    from ..studies import Grid, StoreBusy, StoreMismatch, atomic_write, run_sweep
+    from ..studies import Grid, StoreBusy, StoreMismatch, run_sweep
+    from ..studies.internal import atomic_write
 
     try:
         scenario = read_scenario(args.scenario)

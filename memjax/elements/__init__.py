@@ -1,5 +1,6 @@
 """Mechanical memory elements (paper Section 2) and their memory state functions (Section 5.1)."""
 
+from ._caputo import MAX_RATE as MAX_RATE
 from ._caputo import CaputoKernel as CaputoKernel
 from ._caputo import caputo_l1 as caputo_l1
 from ._caputo import graded_mesh as graded_mesh
@@ -9,6 +10,7 @@ from ._domain import AbstractDomain as AbstractDomain
 from ._domain import check_domain as check_domain
 from ._fast_l1 import caputo_l1_fast as caputo_l1_fast
 from ._fast_l1 import l1_fast_relaxation as l1_fast_relaxation
+from ._fractional import ELEMENT_MAX_RATE as ELEMENT_MAX_RATE
 from ._fractional import AbstractFractionalElement as AbstractFractionalElement
 from ._fractional import FractionalMemDamper as FractionalMemDamper
 from ._fractional import FractionalMemSpring as FractionalMemSpring

@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ..engine import as_float_array, is_concrete
+from ..engine.internal import as_float_array, is_concrete
 
 
 def check_order(owner: str, alpha: ArrayLike) -> None:

@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ..engine import as_float_array
+from ..engine.internal import as_float_array
 
 # Order of the Gauss-Legendre rule that evaluates a memory state function ∫_0^x f (paper eqs
 # 35, 38, 41) when a concrete element gives no closed form. 16 nodes integrate polynomials of

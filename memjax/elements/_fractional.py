@@ -34,10 +34,19 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from ._caputo import MAX_RATE, MIN_RATE, SPACING, CaputoKernel
+from ._caputo import MIN_RATE, SPACING, CaputoKernel
 from ._domain import AbstractDomain
 from ._memdamper import AbstractMemDamper
 from ._memspring import AbstractMemSpring
+
+#: Default largest rate of a fractional element's kernel [1/s], lower than the bare kernel's
+#: :data:`MAX_RATE`: the fastest kernel state limits an explicit solver's step to a few times
+#: ``1/max_rate``, and at 1e4 /s a run of several seconds fits in :func:`memjax.simulate`'s
+#: default step limit under its default adaptive Tsit5. Rates above the grid are lumped into an
+#: instantaneous term, which is accurate for signals far slower than ``max_rate`` and wrong in
+#: the first ~10/max_rate seconds (docs/fractional.md). Pass ``max_rate=MAX_RATE`` with a stiff
+#: solver for the full grid, or ``max_rate`` ≈ 2/step with fixed explicit steps.
+ELEMENT_MAX_RATE = 1e4
 
 
 class AbstractFractionalElement(AbstractDomain):
@@ -152,14 +161,16 @@ class FractionalMemDamper(AbstractFractionalElement):
     - `damper`: the integer-order mem-damper p̂ (any
       :class:`~memjax.elements.AbstractMemDamper`).
     - `alpha`: order α, 0 < α ≤ 1.
-    - `min_rate`, `max_rate`, `spacing`: the rate grid of the :class:`CaputoKernel`.
+    - `min_rate`, `max_rate`, `spacing`: the rate grid of the :class:`CaputoKernel`; the
+      default `max_rate` is :data:`ELEMENT_MAX_RATE` (works with :func:`memjax.simulate`'s
+      defaults), not the kernel's.
     """
 
     damper: AbstractMemDamper
     kernel: CaputoKernel
 
     def __init__(self, damper: AbstractMemDamper, alpha: ArrayLike, *,
-                 min_rate: float = MIN_RATE, max_rate: float = MAX_RATE,
+                 min_rate: float = MIN_RATE, max_rate: float = ELEMENT_MAX_RATE,
                  spacing: float = SPACING):
         if not isinstance(damper, AbstractMemDamper):
             raise ValueError("FractionalMemDamper: damper must be an AbstractMemDamper "
@@ -211,14 +222,15 @@ class FractionalMemSpring(AbstractFractionalElement):
 
     - `spring`: the integer-order mem-spring p̂ (any :class:`~memjax.elements.AbstractMemSpring`).
     - `alpha`: order α, 0 < α ≤ 1.
-    - `min_rate`, `max_rate`, `spacing`: the rate grid of the :class:`CaputoKernel`.
+    - `min_rate`, `max_rate`, `spacing`: the rate grid of the :class:`CaputoKernel`; the
+      default `max_rate` is :data:`ELEMENT_MAX_RATE`, as for :class:`FractionalMemDamper`.
     """
 
     spring: AbstractMemSpring
     kernel: CaputoKernel
 
     def __init__(self, spring: AbstractMemSpring, alpha: ArrayLike, *,
-                 min_rate: float = MIN_RATE, max_rate: float = MAX_RATE,
+                 min_rate: float = MIN_RATE, max_rate: float = ELEMENT_MAX_RATE,
                  spacing: float = SPACING):
         if not isinstance(spring, AbstractMemSpring):
             raise ValueError("FractionalMemSpring: spring must be an AbstractMemSpring "

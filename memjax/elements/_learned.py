@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ..engine import as_float_array, check_finite, check_positive, is_concrete
+from ..engine.internal import as_float_array, check_finite, check_positive, is_concrete
 from ._meminerter import AbstractMemInerter, generic_inerter_displacement
 
 

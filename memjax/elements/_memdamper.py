@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from ..engine import as_float_array, as_float_arrays, check_positive
+from ..engine.internal import as_float_array, as_float_arrays, check_positive
 from ._common import integrate_from_zero, newton_inverse
 from ._domain import AbstractDomain
 

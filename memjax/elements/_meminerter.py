@@ -12,7 +12,13 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ..engine import as_float_array, as_float_arrays, check_finite, check_positive, is_concrete
+from ..engine.internal import (
+    as_float_array,
+    as_float_arrays,
+    check_finite,
+    check_positive,
+    is_concrete,
+)
 from ._common import integrate_from_zero, newton_inverse
 from ._domain import AbstractDomain, check_domain
 

@@ -2,9 +2,11 @@
 their integration (one run, or a batch in lockstep).
 
 Everything here is public API, re-exported by :mod:`memjax`; the layers above it (elements,
-models, studies, the command line) use only these names.
+models, studies, the command line) use only these names, and the validators of
+:mod:`memjax.engine.internal`.
 """
 
+from ._auxlayout import AuxLayout as AuxLayout
 from ._batch import simulate_batch as simulate_batch
 from ._elementwise import elementwise_batch as elementwise_batch
 from ._reduction import AbstractReduction as AbstractReduction
@@ -25,10 +27,3 @@ from ._system import IntegratedLagrangian as IntegratedLagrangian
 from ._system import State as State
 from ._system import euler_lagrange_parts as euler_lagrange_parts
 from ._unrolled import Unrolled as Unrolled
-from ._validation import as_float_array as as_float_array
-from ._validation import as_float_arrays as as_float_arrays
-from ._validation import check_finite as check_finite
-from ._validation import check_in_range as check_in_range
-from ._validation import check_nonnegative as check_nonnegative
-from ._validation import check_positive as check_positive
-from ._validation import is_concrete as is_concrete

@@ -12,15 +12,9 @@ the reproduction of the paper (:mod:`memjax.studies.reproduction`).
   geometric bounds and a stroke margin; :func:`grid_search` is the coarse comparison.
 """
 
-from ._atomic import atomic_write as atomic_write
-from ._atomic import write_json as write_json
-from ._atomic import write_text as write_text
 from ._failures import failure_summary as failure_summary
-from ._sensitivity import AUTO_FORWARD_MAX as AUTO_FORWARD_MAX
-from ._sensitivity import adjoint_for as adjoint_for
 from ._sensitivity import gradient as gradient
 from ._sensitivity import normalized_sensitivities as normalized_sensitivities
-from ._sensitivity import resolve_mode as resolve_mode
 from ._sensitivity import value_and_gradient as value_and_gradient
 from ._sizing import GridSearchResult as GridSearchResult
 from ._sizing import SizingResult as SizingResult

@@ -134,7 +134,7 @@ def value_and_gradient(
     - `fn`: ``fn(params: dict, adjoint) -> scalar`` (floating point).
     - `params`: ``{name: scalar}``; entries not in `wrt` are held fixed (still traced).
     - `wrt`: a name or names to differentiate with respect to (default: all of `params`).
-    - `mode`: ``"auto"`` (default: ``"forward"`` for at most :data:`AUTO_FORWARD_MAX`
+    - `mode`: ``"auto"`` (default: ``"forward"`` for at most four (:data:`AUTO_FORWARD_MAX`)
       parameters in `wrt`, else ``"reverse"``), ``"reverse"`` (``jax.grad``: one backward pass
       for any number of parameters) or ``"forward"`` (``jax.jacfwd``: one tangent per
       parameter; cheaper in memory, and for few parameters in time too).

@@ -201,9 +201,9 @@ def _takes_adjoint(objective) -> bool:
 
 def sizing_mode(objective, free, mode: str) -> str:
     """The derivative mode of :func:`size_meminerter`: `mode`, or for ``"auto"`` forward mode
-    for at most :data:`~memjax.studies.AUTO_FORWARD_MAX` free fields if the objective takes an
-    ``adjoint`` (forward mode needs ``diffrax.ForwardMode()`` in its ``memjax.simulate`` calls),
-    else reverse mode."""
+    for at most four (:data:`~memjax.studies.internal.AUTO_FORWARD_MAX`) free fields if the
+    objective takes an ``adjoint`` (forward mode needs ``diffrax.ForwardMode()`` in its
+    ``memjax.simulate`` calls), else reverse mode."""
     if mode == "auto" and not _takes_adjoint(objective):
         return "reverse"
     mode = resolve_mode(mode, len(free))
@@ -287,7 +287,7 @@ def size_meminerter(
     - `active_tol`: a constraint with normalised slack below this is reported active.
     - `progress`: show a tqdm bar.
     - `mode`: how the gradient is taken: ``"auto"`` (default: forward mode for at most
-      :data:`~memjax.studies.AUTO_FORWARD_MAX` free fields if `objective` accepts an
+      four free fields if `objective` accepts an
       ``adjoint`` keyword, which it must hand to every ``memjax.simulate`` call, else reverse
       mode), ``"forward"`` or ``"reverse"``. An objective built on
       :func:`memjax.simulate_batch` works in both modes without an ``adjoint``.

@@ -13,9 +13,9 @@ bytes), of its chunk number and of the store's fingerprint. :meth:`ChunkStore.lo
 it and raises :class:`DamagedChunk` on any mismatch or unreadable file; the sweep then
 removes the file and computes the chunk again. A damaged chunk is never returned.
 
-**Crashes.** Every file is written by :func:`memjax.studies.atomic_write`: after a crash (even
-``SIGKILL`` or a power cut, or a full disk) a chunk file either holds the whole chunk or does
-not exist.
+**Crashes.** Every file is written by :func:`memjax.studies.internal.atomic_write`: after a
+crash (even ``SIGKILL`` or a power cut, or a full disk) a chunk file either holds the whole
+chunk or does not exist.
 
 **Writers.** A store opened by one writer (``shared=False``) holds an exclusive lock
 (``flock`` on ``.lock``) until :meth:`ChunkStore.close`: a second writer is refused instead of

@@ -155,9 +155,11 @@ def test_fractional_spring_is_a_fractional_integral_of_displacement():
     # Linear fractional mem-spring driven by ζ = t²/2 (x = t): f = k I^(1−α) x
     # = k t^(2−α)/Γ(3−α). States integrated exactly (the inputs are polynomials in t, each
     # mode is a linear ODE), so only the kernel's representation error remains; 1e-4 relative
-    # is the accuracy the default grid reaches on [0.01, 10] (cf. the Mittag-Leffler test).
+    # is the accuracy the kernel's default grid reaches on [0.01, 10] (cf. the Mittag-Leffler
+    # test).
     alpha, k = 0.4, 3.0
-    spring = elements.FractionalMemSpring(elements.LinearSpring(k), alpha)
+    spring = elements.FractionalMemSpring(elements.LinearSpring(k), alpha,
+                                          max_rate=elements.MAX_RATE)
     r = np.asarray(spring.kernel.rates)
     for t in (0.01, 0.3, 2.0, 10.0):
         # φ_j = ∫_0^t e^(−r(t−s)) s²/2 ds in closed form; φ_0 = t³/6.
@@ -244,3 +246,40 @@ def test_figure4_runs_under_simulate_batch_and_vmap():
         state0, args)
     np.testing.assert_allclose(batch.state.x, single.state.x, rtol=1e-12, atol=1e-15)
     assert not np.allclose(batch.state.x[0], batch.state.x[2])
+
+
+def _mass_on_spring_with(damper):
+    # The usage example of docs/fractional.md: m = 10, k = 1000 (ω = 10 rad/s), v0 = 0.1.
+    system = memjax.IntegratedLagrangian(
+        lambda t, z, zd, a: 0.5 * 10.0 * zd[0] ** 2 - 0.5 * 1000.0 * z[0] ** 2, 1,
+        forces=lambda t, s, d: -d.force(s.aux, s.x[0], s.v[0])[None],
+        aux_rate=lambda t, s, d: d.state_rates(s.aux, s.x[0]),
+        n_aux=damper.n_states)
+    return system, system.initial_state(jnp.zeros(1), jnp.array([0.1]), damper.initial_states())
+
+
+def test_default_fractional_damper_runs_under_simulate_defaults():
+    # A fractional damper as constructed by default, in simulate as called by default
+    # (adaptive Tsit5, 100 000 steps): the run reaches t1 = 5 s with every save point valid.
+    # Reference: the kernel's full grid (rates to 1e6 /s, checked against Mittag-Leffler
+    # above) under the implicit Kvaerno5 at rtol 1e-10. The default grid lumps the rates above
+    # 1e4 /s into an instantaneous term; for this 10 rad/s oscillator that costs 1.4e-5 of the
+    # peak (measured); bound 1e-4.
+    import diffrax
+
+    ts = jnp.linspace(0.0, 5.0, 20)
+    default = elements.FractionalMemDamper(elements.LinearDamper(5.0), 0.5)
+    assert default.kernel.rates[-1] <= elements.ELEMENT_MAX_RATE
+    system, state0 = _mass_on_spring_with(default)
+    sol = memjax.simulate(system, state0, default, t1=5.0, ts=ts)
+    assert int(sol.status) == memjax.Status.SUCCESS and bool(jnp.all(sol.valid))
+    assert int(sol.num_steps) < 100_000 // 2
+
+    full = elements.FractionalMemDamper(elements.LinearDamper(5.0), 0.5,
+                                        max_rate=elements.MAX_RATE)
+    system, state0 = _mass_on_spring_with(full)
+    ref = memjax.simulate(system, state0, full, t1=5.0, ts=ts, solver=diffrax.Kvaerno5(),
+                          rtol=1e-10, atol=1e-12)
+    assert int(ref.status) == memjax.Status.SUCCESS
+    x, x_ref = sol.state.x[:, 0], ref.state.x[:, 0]
+    assert float(jnp.max(jnp.abs(x - x_ref)) / jnp.max(jnp.abs(x_ref))) < 1e-4

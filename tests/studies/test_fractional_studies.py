@@ -81,18 +81,28 @@ def test_shimmy_alpha_sensitivity_matches_central_differences():
 
 @pytest.mark.slow
 def test_docs_example_runs():
-    # The usage example of docs/fractional.md runs as printed (so that it does not rot), and
-    # its α-derivative is finite and non-zero. Slow tier like the notebooks (about 10-20 s,
-    # most of it compiling the reverse pass).
+    # The usage examples of docs/fractional.md run as printed, in order in one namespace (so
+    # that they do not rot). The first one's α-derivative is finite and non-zero; the second
+    # (two fractional elements composed with an AuxLayout, under simulate's defaults) reaches
+    # t1. Slow tier like the notebooks (about 20-30 s, most of it compiling).
     import pathlib
     import re
 
     text = (pathlib.Path(__file__).resolve().parents[2] / "docs" / "fractional.md").read_text()
-    code = re.search(r"```python\n(.*?)```", text, re.S).group(1)
+    blocks = re.findall(r"```python\n(.*?)```", text, re.S)
+    assert len(blocks) == 2
     namespace = {}
-    exec(compile(code.replace("print(", "_ = ("), "docs/fractional.md", "exec"), namespace)
+    for code in blocks:
+        exec(compile(code.replace("print(", "_ = ("), "docs/fractional.md", "exec"), namespace)
     value, derivative = namespace["peak"](0.5), namespace["jax"].grad(namespace["peak"])(0.5)
     assert np.isfinite(value) and np.isfinite(derivative) and derivative != 0.0
+    sol = namespace["sol"]
+    assert int(sol.status) == 0 and bool(np.all(sol.valid))
+    # The damper's equivalent damping (≈ +11 N·s/m) outweighs the lagging spring's (≈ −2.5,
+    # both from the fractional impedances at 10 rad/s, see the docs): the motion decays, about
+    # like exp(−0.4 t).
+    x = np.asarray(sol.state.x[:, 0])
+    assert np.max(np.abs(x[-10:])) < 0.5 * np.max(np.abs(x[:10]))
 
 
 @pytest.mark.slow
@@ -103,3 +113,30 @@ def test_duration_whose_save_grid_rounds_past_t1_runs(member):
     assert 0.001 * np.arange(701)[-1] > 0.7
     out = member(MEMBER, duration=0.7)
     assert float(out["t_final"]) == 0.7
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize("member, caller", [
+    (shimmy.shimmy_member, "shimmy_member"),
+    (fractional.shimmy_fractional_member, "shimmy_fractional_member"),
+])
+def test_unknown_member_parameter_names_the_member_and_what_it_reads(member, caller):
+    # Both members read their conditions through shimmy.member_conditions; each error names
+    # its own member and lists its own parameters.
+    with pytest.raises(ValueError, match=rf"unknown member parameters \['alhpa'\]; {caller} "
+                                         r"understands \[.*'seed'"):
+        member({"alhpa": 0.5}, duration=0.1)
+
+
+def test_fractional_member_reads_the_conditions_of_the_shimmy_member():
+    # The same function reads them: the fractional member's parameters and road are those of
+    # member_conditions for the same member (m_b given directly, a gq, a geometry field).
+    member = {"m_b": 700.0, "gq": 64e-6, "seed": 4, "D": 0.055, "speed": 15.0}
+    base = shimmy.ShimmyParams()
+    params, road = shimmy.member_conditions(member, base, duration=0.2, road_dt=1e-3)
+    assert float(params.m_b) == 700.0 and float(params.meminerter.D) == 0.055
+    assert float(params.v) == 15.0
+    state0, (p2, road2, _) = fractional._shimmy._run(
+        {**member, "alpha": 0.6}, base, 0.2, 1e-3, None, 1e-3, 4000.0, 0.5)
+    assert float(p2.m_b) == 700.0 and float(p2.meminerter.D) == 0.055
+    np.testing.assert_array_equal(road2.profile(0.1), road.profile(0.1))

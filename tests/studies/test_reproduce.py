@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from memjax.models.shimmy import INDICATORS, STROKE_CONSTRAINTS, TABLE4
-from memjax.studies._atomic import write_json, write_text
+from memjax.studies.internal import write_json, write_text
 from memjax.studies.reproduction import CaseResult
 from memjax.studies.reproduction._calibrate import to_physical, to_unconstrained
 from memjax.studies.reproduction._report import (

@@ -127,7 +127,7 @@ def test_invalid_arguments():
 def test_auto_mode_picks_forward_for_few_parameters(derivatives):
     """mode="auto": forward mode for at most AUTO_FORWARD_MAX parameters, reverse beyond; the
     derivatives are those of the explicit modes (the same program as mode="forward" here)."""
-    from memjax.studies import AUTO_FORWARD_MAX, resolve_mode
+    from memjax.studies.internal import AUTO_FORWARD_MAX, resolve_mode
 
     assert resolve_mode("auto", AUTO_FORWARD_MAX) == "forward"
     assert resolve_mode("auto", AUTO_FORWARD_MAX + 1) == "reverse"

@@ -37,18 +37,25 @@ def c4_deflections(params, x):
                       x[..., _ZS2] - x[..., _ZB] + lf * x[..., _THR]], axis=-1)
 
 
-def _split(state, args):
-    params, road, damper = args
+def _layout(n_states):
+    """The auxiliary states: the integer-order model's slip angles first, then the kernel
+    states of the left and right damper."""
+    return memjax.AuxLayout(slip=_N_SLIP, c4=(2, n_states))
+
+
+def _split(layout, state, args):
+    params, road, _ = args
+    aux = layout.split(state.aux)
     # The integer-order model's functions see its own state (slip angles only) and its own
     # args, with c4 = 0 so that its D̄ no longer contains the dampers the fractional ones replace.
-    base_state = memjax.State(x=state.x, v=state.v, aux=state.aux[:_N_SLIP], zeta=state.zeta)
+    base_state = memjax.State(x=state.x, v=state.v, aux=aux["slip"], zeta=state.zeta)
     base_args = (eqx.tree_at(lambda p: p.c4, params, jnp.zeros_like(params.c4)), road)
-    modes = state.aux[_N_SLIP:].reshape(2, damper.n_states)
-    return base_state, base_args, modes
+    return base_state, base_args, aux["c4"]
 
 
 def _model(n_states):
     base = shimmy.integrated_system()
+    layout = _layout(n_states)
 
     def lagrangian(t, zeta, zeta_dot, args):
         params, road, _ = args
@@ -61,7 +68,7 @@ def _model(n_states):
 
     def forces(t, state, args):
         params, _, damper = args
-        base_state, base_args, modes = _split(state, args)
+        base_state, base_args, modes = _split(layout, state, args)
         d, d_dot = c4_deflections(params, state.x), c4_deflections(params, state.v)
         f = damper.force(modes, d, d_dot)
         # Q = −(∂d/∂x)ᵀ f: the deflections are linear in the coordinates.
@@ -70,20 +77,20 @@ def _model(n_states):
 
     def aux_rate(t, state, args):
         params, _, damper = args
-        base_state, base_args, modes = _split(state, args)
+        base_state, base_args, modes = _split(layout, state, args)
         rates = damper.state_rates(modes, c4_deflections(params, state.x))
-        return jnp.concatenate([base.aux_rate(t, base_state, base_args), rates.reshape(-1)])
+        return layout.join(slip=base.aux_rate(t, base_state, base_args), c4=rates)
 
     def constraint(g):
         def margin(t, state, args):
-            base_state, base_args, _ = _split(state, args)
+            base_state, base_args, _ = _split(layout, state, args)
             return g(t, base_state, base_args)
 
         return margin
 
     return memjax.IntegratedLagrangian(
         lagrangian, base.n_dof, dissipation=dissipation, forces=forces,
-        aux_rate=aux_rate, n_aux=_N_SLIP + 2 * n_states,
+        aux_rate=aux_rate, n_aux=layout.size,
         constraints={name: constraint(g) for name, g in base.constraints},
         names=base.names, mass_structure=base.mass_structure)
 
@@ -101,12 +108,14 @@ def shimmy_fractional_initial_state(params, damper) -> memjax.State:
     (the dampers' history starts at t = 0; their deflections are zero there)."""
     x0, v0, aux0 = params.initial_coordinates()
     system = shimmy_fractional_system(damper.n_states)
-    return system.initial_state(x0, v0, jnp.concatenate(
-        [jnp.asarray(aux0, float), damper.initial_states((2,)).reshape(-1)]))
+    return system.initial_state(x0, v0, _layout(damper.n_states).join(
+        slip=jnp.asarray(aux0, float), c4=damper.initial_states((2,))))
 
 
-#: Member parameters of :func:`shimmy_fractional_member`.
-PARAMETERS = ("alpha", "c", "load", "speed", "road_class", "seed")
+_OWN = ("alpha", "c")
+#: Member parameters of :func:`shimmy_fractional_member`: the order and coefficient of the
+#: dampers, and the conditions of :func:`memjax.models.shimmy.member_conditions`.
+PARAMETERS = _OWN + shimmy.MEMBER_PARAMETERS
 
 
 def fractional_damper(alpha, c, *, max_rate: float, min_rate: float = 1e-3,
@@ -132,21 +141,11 @@ def _grid(duration, road_dt, save_dt, substeps, min_rate, max_rate, spacing):
 def _run(member, base, duration, road_dt, stroke_limit, min_rate, max_rate, spacing):
     """``(state0, args)`` of one member of :func:`shimmy_fractional_member`: its parameters
     over `base`, its road (eq 80) from ``jax.random.key(seed)`` and its dampers."""
-    unknown = sorted(set(member) - set(PARAMETERS))
-    if unknown:
-        raise ValueError(f"unknown member parameters {unknown}; shimmy_fractional_member "
-                         f"understands {list(PARAMETERS)}")
-    load = jnp.asarray(member.get("load", 0.5), float)
-    m_b = shimmy.SPRUNG_MASS["none"] + (shimmy.SPRUNG_MASS["full"]
-                                        - shimmy.SPRUNG_MASS["none"]) * load
-    speed = jnp.asarray(member.get("speed", base.v), float)
-    params = eqx.tree_at(lambda p: (p.m_b, p.v, p.stroke_limit), base,
-                         (m_b, speed, jnp.asarray(stroke_limit, float)))
-    gq = shimmy.road_class_gq(member.get("road_class", 1.0))
-    seed = jnp.asarray(member.get("seed", 0))
-    seed = seed if jnp.issubdtype(seed.dtype, jnp.integer) else seed.astype(int)
-    road = shimmy.random_road(jax.random.key(seed), params=params, speed=speed, gq=gq,
-                              duration=duration, dt=road_dt)
+    # Half load unless the member says otherwise (the integer-order member's default is base.m_b).
+    defaults = {} if ("load" in member or "m_b" in member) else {"load": 0.5}
+    params, road = shimmy.member_conditions(
+        {**defaults, **member}, base, duration=duration, road_dt=road_dt,
+        stroke_limit=stroke_limit, also=_OWN, caller="shimmy_fractional_member")
     damper = fractional_damper(member.get("alpha", 0.5), member.get("c", base.c4),
                                max_rate=max_rate, min_rate=min_rate, spacing=spacing)
     return shimmy_fractional_initial_state(params, damper), (params, road, damper)
@@ -184,9 +183,11 @@ def shimmy_fractional_member(
     **Arguments:**
 
     - `member`: ``{name: scalar}``, any of ``alpha`` (order, default 0.5), ``c`` (c_α
-      [N·s^α/m], default ``base.c4``), ``load`` (0 no, 1 full load; default 0.5), ``speed``
-      [m/s] (default ``base.v``), ``road_class`` (ISO 8608 index, 1 = B, default 1, or its
-      letter; :func:`memjax.models.shimmy.road_class_gq`), ``seed`` (default 0).
+      [N·s^α/m], default ``base.c4``) and the conditions that
+      :func:`memjax.models.shimmy.member_conditions` reads for every shimmy member: ``load``
+      (0 no, 1 full load; default 0.5 here) or ``m_b``, ``speed`` [m/s] (default ``base.v``),
+      ``road_class`` (ISO 8608 index, 1 = B, default 1, or its letter) or ``gq``, ``seed``
+      (default 0), the mem-inerter geometry.
     - `adjoint`: diffrax adjoint for :func:`memjax.simulate`.
     - `duration`, `road_dt`, `save_dt`, `substeps`: horizon, road grid, indicator sampling [s],
       equal solver steps per road interval.

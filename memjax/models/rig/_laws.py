@@ -8,7 +8,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
 from ...elements import AbstractMemInerter
-from ...engine import as_float_array, check_positive
+from ...engine.internal import as_float_array, check_positive
 
 
 class TanhMemInerter(AbstractMemInerter):

@@ -26,7 +26,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from ...engine import IntegratedLagrangian, as_float_array, check_positive, simulate
+from ...engine import IntegratedLagrangian, simulate
+from ...engine.internal import as_float_array, check_positive
 from ._excitation import MultiSine
 
 KINDS = ("displacement", "force")

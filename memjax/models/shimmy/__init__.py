@@ -48,7 +48,9 @@ from ._road import pulse_road as pulse_road
 from ._road import random_road as random_road
 from ._road import road_class_gq as road_class_gq
 from ._road import stationary_variance as stationary_variance
+from ._sweep import MEMBER_PARAMETERS as MEMBER_PARAMETERS
 from ._sweep import SWEEP_STROKE_LIMIT as SWEEP_STROKE_LIMIT
+from ._sweep import member_conditions as member_conditions
 from ._sweep import shimmy_batch as shimmy_batch
 from ._sweep import shimmy_member as shimmy_member
 from ._tire import MagicFormula as MagicFormula

@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ...elements import FluidMemInerter
-from ._sweep import PARAMETERS, shimmy_batch
+from ._sweep import MEMBER_PARAMETERS, shimmy_batch
 
 
 def ride_objective(
@@ -57,10 +57,10 @@ def ride_objective(
     geometry = sorted(set(conditions) & set(FluidMemInerter.GEOMETRY))
     if geometry:
         raise ValueError(f"conditions may not set the geometry {geometry}: it is the design")
-    unknown = sorted(set(conditions) - set(PARAMETERS))
+    unknown = sorted(set(conditions) - set(MEMBER_PARAMETERS))
     if unknown:
         raise ValueError(f"unknown conditions {unknown}; allowed: "
-                         f"{[p for p in PARAMETERS if p not in FluidMemInerter.GEOMETRY]}")
+                         f"{[p for p in MEMBER_PARAMETERS if p not in FluidMemInerter.GEOMETRY]}")
     arrays = {k: v for k, v in conditions.items() if not isinstance(v, str)}
     sizes = {np.size(v) for v in arrays.values() if np.ndim(v) > 0}
     if len(sizes) > 1 or any(np.ndim(v) > 1 for v in arrays.values()):

@@ -27,9 +27,9 @@ from ...engine import (
     IntegratedLagrangian,
     Solution,
     State,
-    is_concrete,
     simulate,
 )
+from ...engine.internal import is_concrete
 from ._params import ShimmyParams
 from ._road import AbstractRoad, RandomRoad, pulse_road
 from ._tire import vertical_loads

@@ -13,7 +13,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from ...elements import FluidMemInerter
-from ...engine import (
+from ...engine.internal import (
     as_float_array,
     check_finite,
     check_in_range,

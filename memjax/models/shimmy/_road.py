@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float, PRNGKeyArray
 
-from ...engine import as_float_array, check_positive, is_concrete
+from ...engine.internal import as_float_array, check_positive, is_concrete
 
 #: ISO 8608 (and GB/T 7031) geometric-mean displacement PSD ``G_q(n0)`` at n0 = 0.1 m⁻¹ of the
 #: road classes A-H [m³]: 16·4^k × 10⁻⁶.

@@ -50,12 +50,12 @@ from .. import SweepMember
 from ._indicators import INDICATOR_UNITS, INDICATORS, indicator_signals
 from ._model import ROAD_SUBSTEPS, STROKE_CONSTRAINTS, ZW1, ZW2, integrated_system, strokes
 from ._params import SPRUNG_MASS, ShimmyParams
-from ._road import random_road, road_class_gq
+from ._road import RandomRoad, random_road, road_class_gq
 from ._tire import vertical_loads
 
 #: The member parameters :func:`shimmy_member` understands (one of each pair at most), with
 #: the geometry fields of the fluid mem-inerter (Table 1 by default).
-PARAMETERS = ("load", "m_b", "speed", "road_class", "gq", "seed") + FluidMemInerter.GEOMETRY
+MEMBER_PARAMETERS = ("load", "m_b", "speed", "road_class", "gq", "seed") + FluidMemInerter.GEOMETRY
 
 
 def _one_of(member, a, b, default):
@@ -68,11 +68,13 @@ def _one_of(member, a, b, default):
     return None, default
 
 
-def _params(member: Mapping, base: ShimmyParams) -> tuple[ShimmyParams, jax.Array]:
-    unknown = sorted(set(member) - set(PARAMETERS))
+def _params(member: Mapping, base: ShimmyParams, also=(),
+            caller="shimmy_member") -> tuple[ShimmyParams, jax.Array]:
+    known = MEMBER_PARAMETERS + tuple(also)
+    unknown = sorted(set(member) - set(known))
     if unknown:
-        raise ValueError(f"unknown member parameters {unknown}; shimmy_member understands "
-                         f"{list(PARAMETERS)}")
+        raise ValueError(f"unknown member parameters {unknown}; {caller} understands "
+                         f"{list(known)}")
     which, value = _one_of(member, "load", "m_b", base.m_b)
     mass = jnp.asarray(value, float)
     if which == "load":  # the abscissa of Fig 13: 0 none, 0.5 half, 1 full load
@@ -93,6 +95,37 @@ def _key(seed):
     if not jnp.issubdtype(seed.dtype, jnp.integer):
         seed = seed.astype(jnp.int64 if jax.config.jax_enable_x64 else jnp.int32)
     return jax.random.key(seed)
+
+
+def member_conditions(member: Mapping, base: ShimmyParams, *, duration: float,
+                      road_dt: float, stroke_limit: float | None = None, also=(),
+                      caller: str = "shimmy_member") -> tuple[ShimmyParams, RandomRoad]:
+    """``(params, road)`` of one sweep member: its load (or ``m_b``), speed, mem-inerter
+    geometry and stroke limit over `base`, and its road of eq 80 from ``jax.random.key(seed)``
+    with its road class (or ``gq``). The one place where a member's conditions are read, for
+    :func:`shimmy_member` and the variants of :mod:`memjax.models.fractional`; traceable in
+    every parameter, the seed included.
+
+    **Arguments:**
+
+    - `member`: ``{name: scalar}`` with any of :data:`MEMBER_PARAMETERS` and of `also`.
+    - `base`: the :class:`ShimmyParams` for everything else.
+    - `duration`, `road_dt`: the road's horizon and grid [s].
+    - `stroke_limit`: overrides ``base.stroke_limit`` (``None``: keep it).
+    - `also`: names the caller reads itself (accepted here, not used); `caller`: its name, for
+      the error on an unknown parameter.
+
+    **Returns:**
+
+    The member's parameters and road.
+    """
+    params, gq = _params(member, base, also, caller)
+    if stroke_limit is not None:
+        params = eqx.tree_at(lambda p: p.stroke_limit, params,
+                             jnp.asarray(stroke_limit, jnp.result_type(float)))
+    road = random_road(_key(member.get("seed", 0)), params=params, speed=params.v, gq=gq,
+                       duration=duration, dt=road_dt)
+    return params, road
 
 
 #: Fraction of the usable stroke w/2 at which a sweep run stops (see :func:`shimmy_member`).
@@ -119,14 +152,10 @@ def _setup(base, duration, substeps):
 
 
 def _member_run(system, member, base, stroke_limit, duration, road_dt):
-    """``(state0, (params, road))`` of one member: its parameters over `base`, its road of
-    eq 80 from ``jax.random.key(seed)`` and its initial state."""
-    params, gq = _params(member, base)
-    if stroke_limit is not None:
-        params = eqx.tree_at(lambda p: p.stroke_limit, params,
-                             jnp.asarray(stroke_limit, jnp.result_type(float)))
-    road = random_road(_key(member.get("seed", 0)), params=params, speed=params.v, gq=gq,
-                       duration=duration, dt=road_dt)
+    """``(state0, (params, road))`` of one member: its conditions (:func:`member_conditions`)
+    and its initial state."""
+    params, road = member_conditions(member, base, duration=duration, road_dt=road_dt,
+                                     stroke_limit=stroke_limit)
     x0, v0, aux0 = params.initial_coordinates()
     return system.initial_state(x0, v0, aux0), (params, road)
 

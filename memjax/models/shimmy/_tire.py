@@ -30,7 +30,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from ...engine import as_float_array, check_nonnegative, check_positive
+from ...engine.internal import as_float_array, check_nonnegative, check_positive
 
 _DEG_PER_RAD = 180.0 / jnp.pi
 #: The readings of the load that the Magic Formula sees (``ShimmyParams.tire_liftoff``).

@@ -29,7 +29,7 @@ import jax
 import numpy as np
 
 from ...models.shimmy import INDICATORS, TABLE4, TABLE5, ShimmyParams, printed_error_range
-from .. import write_json, write_text
+from ..internal import write_json, write_text
 from ._cases import (
     LABELS,
     LOADS,

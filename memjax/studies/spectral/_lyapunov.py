@@ -46,7 +46,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from memjax.engine import is_concrete
+from memjax.engine.internal import is_concrete
 
 #: Direct methods of :func:`solve_lyapunov`.
 METHODS = ("eig", "kronecker")

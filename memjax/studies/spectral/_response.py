@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Complex, Float, Int
 
-from memjax.engine import is_concrete
+from memjax.engine.internal import is_concrete
 
 from ._lyapunov import horizon_gramians, lyapunov_residual, solve_lyapunov
 from ._statespace import StateSpace

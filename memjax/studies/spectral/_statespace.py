@@ -27,7 +27,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 import memjax
-from memjax.engine import is_concrete
+from memjax.engine.internal import is_concrete
 from memjax.studies.stability import Linearization, linearize, vector_field
 
 
