@@ -16,7 +16,7 @@ The layers, each using only the public names of those below it:
 ``import memjax`` loads the engine and the elements; ``memjax.models`` and ``memjax.studies``
 load on first use (the studies bring xarray, optax and tqdm).
 
-Importing memjax changes two global settings of JAX, loudly documented here because they are
+Importing memjax changes global settings of JAX, loudly documented here because they are
 global:
 
 - it enables float64 (``jax_enable_x64``): the method's accuracy claims are float64 claims;
@@ -24,14 +24,20 @@ global:
   yourself (or set ``MEMJAX_CPU_LAYOUT=off``), it adds to ``XLA_FLAGS`` one single-threaded
   XLA CPU device per core, the layout in which batches and sweeps run on every core
   (:func:`memjax._devices.default_cpu_layout`; docs/performance.md). It takes effect only if
-  JAX's backend has not started yet, so import memjax before your first JAX computation.
+  JAX's backend has not started yet, so import memjax before your first JAX computation;
+- it adds to ``XLA_FLAGS`` the XLA CPU workarounds of :data:`memjax._devices.WORKAROUNDS`
+  (today one: XLA's concurrency-optimised scheduler off, under which some programs waited
+  forever), each unless your ``XLA_FLAGS`` set that flag, none with
+  ``MEMJAX_XLA_WORKAROUNDS=off``.
 """
 
 import importlib as _importlib
 
 from ._devices import default_cpu_layout as _default_cpu_layout
+from ._devices import xla_workarounds as _xla_workarounds
 
 _default_cpu_layout()
+_xla_workarounds()
 
 import jax as _jax  # noqa: E402
 

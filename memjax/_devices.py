@@ -37,3 +37,29 @@ def default_cpu_layout() -> bool:
     layout = LAYOUT.format(cores=cores())
     os.environ["XLA_FLAGS"] = f"{flags} {layout}".strip()
     return True
+
+
+#: XLA CPU flags that memjax adds whatever the layout, each a workaround for a defect of the
+#: XLA CPU runtime found on the supported jaxlib (docs/performance.md, "XLA workarounds"):
+#:
+#: - the concurrency-optimised scheduler: with it, a program that solves many complex linear
+#:   systems beside eigen-decompositions (the spectral studies over a batch of speeds) waited
+#:   forever in most runs on a 2-core machine, every thread idle; without it, none did, and the
+#:   benchmarks' throughput is unchanged.
+WORKAROUNDS = ("--xla_cpu_enable_concurrency_optimized_scheduler=false",)
+
+
+def xla_workarounds() -> bool:
+    """Add :data:`WORKAROUNDS` to ``XLA_FLAGS``, each unless the user's ``XLA_FLAGS`` set that
+    flag already (any value), and none with ``MEMJAX_XLA_WORKAROUNDS=off``. Returns whether it
+    changed ``XLA_FLAGS``."""
+    if os.environ.get("MEMJAX_XLA_WORKAROUNDS", "").lower() in ("off", "0", "false", "no"):
+        return False
+    flags = os.environ.get("XLA_FLAGS", "")
+    added = [f for f in WORKAROUNDS if f.split("=")[0] not in flags]
+    if not added:
+        return False
+    # In front: XLA stops reading its flags at a word without dashes, such as the layout's
+    # ``intra_op_parallelism_threads=1``, so a flag after it would be ignored.
+    os.environ["XLA_FLAGS"] = " ".join([*added, flags]).strip()
+    return True

@@ -39,7 +39,9 @@ CALIBRATE_MAX_STEPS = 10_000
 DEFAULT_CACHE_DIR = "~/.cache/memjax/jax"
 EPILOG = (
     "Environment: importing memjax gives JAX one CPU device per core (unless XLA_FLAGS set "
-    "xla_force_host_platform_device_count, or MEMJAX_CPU_LAYOUT=off), and the command keeps "
+    "xla_force_host_platform_device_count, or MEMJAX_CPU_LAYOUT=off) and switches off XLA's "
+    "concurrency-optimised CPU scheduler (unless XLA_FLAGS set it, or "
+    "MEMJAX_XLA_WORKAROUNDS=off), and the command keeps "
     "compiled programs in JAX's persistent compilation cache, by default in "
     f"{DEFAULT_CACHE_DIR}, so that a second run loads them instead of compiling again. "
     "MEMJAX_CACHE_DIR=DIR puts the cache in DIR, MEMJAX_CACHE_DIR=off switches it off (an "
