@@ -11,6 +11,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 CORES = len(os.sched_getaffinity(0))
+#: The XLA workaround that import memjax puts in front (memjax._devices.WORKAROUNDS).
+WORKAROUND = "--xla_cpu_enable_concurrency_optimized_scheduler=false"
 LAYOUT = (f"--xla_force_host_platform_device_count={CORES} "
           "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
 
@@ -55,13 +57,13 @@ def test_devices_and_cache_directory(tmp_path):
     # Importing memjax (all its layers) starts no JAX backend: the device count set after the
     # imports still takes effect.
     flags, cache, count = _show(tmp_path)
-    assert flags == LAYOUT and count == CORES
+    assert flags == f"{WORKAROUND} {LAYOUT}" and count == CORES
     assert cache == str(tmp_path / ".cache" / "memjax" / "jax")
     # The user's other flags are kept; a device count of theirs is not overridden.
     flags, _, _ = _show(tmp_path, XLA_FLAGS="--xla_cpu_enable_fast_math=false")
-    assert flags == "--xla_cpu_enable_fast_math=false " + LAYOUT
+    assert flags == f"{WORKAROUND} --xla_cpu_enable_fast_math=false {LAYOUT}"
     flags, _, count = _show(tmp_path, XLA_FLAGS="--xla_force_host_platform_device_count=3")
-    assert flags == "--xla_force_host_platform_device_count=3" and count == 3
+    assert flags == f"{WORKAROUND} --xla_force_host_platform_device_count=3" and count == 3
     # MEMJAX_CACHE_DIR moves or disables the cache; JAX's own setting is kept without it.
     assert _show(tmp_path, MEMJAX_CACHE_DIR=str(tmp_path / "c"))[1] == str(tmp_path / "c")
     assert _show(tmp_path, MEMJAX_CACHE_DIR="off")[1] in ("None", "")
