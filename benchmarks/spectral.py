@@ -15,9 +15,12 @@ mem-inerter geometry ``(D, P_h, r_h)``.
   expectation over roads of the same RMS, of the linearised model), its gradient in reverse
   mode (``jax.grad``).
 
-Two modes, both sides in each, in this one process:
+Three modes, both sides in each, in this one process:
 
 - ``single``: one design point per call (Table 1's geometry);
+- ``seeds8``: one design point per call, the time domain with Table 5's protocol of eight road
+  seeds per condition (32 runs in one lockstep batch, weights 1/32; what the reproduction's
+  random-road cases run), the exact objective as in ``single``;
 - ``batched``: a 4 × 4 × 4 grid of geometries around Table 1's, all in one call by
   ``jax.vmap`` over the design (what :func:`memjax.studies.grid_search` and
   :func:`memjax.studies.run_sweep` compile for a chunk). For the time domain the vmap over
@@ -91,10 +94,12 @@ def _time(fn, x, repeats):
                 compile_s=first - min(runs)), out
 
 
-def _cases(duration, batched):
+def _cases(duration, batched, seeds=1):
+    n = len(SPEEDS)
     time_domain = _as_function(ride_objective(
-        {"load": 0.5, "speed": SPEEDS, "road_class": CLASSES, "seed": jnp.arange(4)},
-        WEIGHTS, duration=duration))
+        {"load": 0.5, "speed": jnp.repeat(SPEEDS, seeds),
+         "road_class": jnp.repeat(CLASSES, seeds), "seed": jnp.arange(n * seeds)},
+        jnp.repeat(WEIGHTS, seeds) / seeds, duration=duration))
     exact = _as_function(spectral_ride_objective(
         {"load": 0.5, "speed": SPEEDS, "road_class": CLASSES}, WEIGHTS, horizon=duration))
     wrap = jax.vmap if batched else (lambda f: f)
@@ -106,15 +111,16 @@ def _cases(duration, batched):
     )
 
 
-def _one_mode(x, duration, batched, repeats) -> dict:
+def _one_mode(x, duration, batched, repeats, seeds=1, label=None) -> dict:
     points = x.shape[0] if batched else 1
-    result, values = {"design_points": points}, {}
-    for name, (fn, side) in _cases(duration, batched).items():
+    label = label or ("batched" if batched else "single")
+    result, values = {"design_points": points, "seeds_per_condition": seeds}, {}
+    for name, (fn, side) in _cases(duration, batched, seeds).items():
         result[name], out = _time(fn, x, repeats[side])
         result[name]["per_point_s"] = result[name]["best_s"] / points
         result[name]["evaluations_per_s"] = points / result[name]["best_s"]
         values[name] = np.asarray(out).tolist()
-        print(duration, "batched" if batched else "single", name,
+        print(duration, label, name,
               {k: v for k, v in result[name].items() if k != "all_s"}, flush=True)
     result["values"] = values
     for kind in ("value", "gradient"):
@@ -163,8 +169,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--durations", type=float, nargs="+", default=[2.0, 10.0],
                         help="horizons [s]: the sizing problem's 2 s and Table 5's 10 s")
-    parser.add_argument("--modes", nargs="+", choices=("single", "batched"),
-                        default=["single", "batched"])
+    parser.add_argument("--modes", nargs="+", choices=("single", "seeds8", "batched"),
+                        default=["single", "seeds8", "batched"])
     parser.add_argument("--grid", type=int, default=4,
                         help="values per free parameter of the batched mode (grid**3 designs)")
     parser.add_argument("--seed-sets", type=int, default=64,
@@ -191,6 +197,10 @@ def main(argv=None) -> int:
         if "single" in args.modes:
             modes["single"] = _one_mode(one[0], duration, False,
                                         dict(time=args.repeats_time, exact=args.repeats_exact))
+        if "seeds8" in args.modes:
+            modes["seeds8"] = _one_mode(one[0], duration, False,
+                                        dict(time=args.repeats_time, exact=args.repeats_exact),
+                                        seeds=8, label="seeds8")
         if args.seed_sets:
             modes["seed_scatter"] = seed_scatter(duration, args.seed_sets)
             print(duration, "seed_scatter", modes["seed_scatter"], flush=True)
@@ -205,7 +215,7 @@ def main(argv=None) -> int:
     with open(args.out, "w") as f:
         json.dump(result, f, indent=1)
     print(json.dumps({h: {m: {k: r[k] for k in ("speedup_value", "speedup_gradient")}
-                          for m, r in modes.items() if m in ("single", "batched")}
+                          for m, r in modes.items() if m in ("single", "seeds8", "batched")}
                       for h, modes in result["horizons"].items()}, indent=1))
     return 0
 

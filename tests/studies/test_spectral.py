@@ -109,6 +109,25 @@ def test_horizon_gramians_against_quadrature():
         np.testing.assert_allclose(phi, sl.expm(a_ * t), rtol=1e-12, atol=1e-14)
 
 
+def test_horizon_gramians_second_matrix_against_quadrature():
+    """The Gramian of a second matrix carried through the same doublings (`q0`, here the
+    z₀ z₀ᵀ of a deterministic start) against quadrature, with G and S of `q` as without it;
+    for a stable and an unstable A."""
+    a, q = _stable(4, 5)
+    z0 = np.array([0.4, -0.2, 0.1, 0.3])
+    q0 = np.outer(z0, z0)
+    for shift in (0.0, 1.2):
+        a_ = a + shift * np.eye(4)
+        t = 3.0
+        ref = si.quad_vec(lambda s: sl.expm(a_ * s) @ q0 @ sl.expm(a_.T * s), 0, t,
+                          epsabs=0, epsrel=1e-13)[0]
+        g, s, phi, g0 = spectral.horizon_gramians(a_, q, t, q0=q0)
+        np.testing.assert_allclose(g0, ref, rtol=1e-11, atol=1e-13 * np.max(np.abs(ref)))
+        alone = spectral.horizon_gramians(a_, q, t)
+        for x, y in zip((g, s, phi), alone):
+            np.testing.assert_allclose(x, y, rtol=1e-13, atol=1e-15 * np.max(np.abs(y)))
+
+
 def test_horizon_tends_to_stationary():
     """For a stable A, G(T) → P as T → ∞ (here e^{−T} below round-off)."""
     a, q = _stable(4, 2)
@@ -274,6 +293,14 @@ def test_bad_negative_frequency():
 def test_bad_horizon():
     with pytest.raises(ValueError, match="horizon must be finite and > 0"):
         spectral.horizon_gramians(-np.eye(2), np.eye(2), 0.0)
+
+
+@pytest.mark.bad_input
+def test_bad_asymmetric_intensity():
+    with pytest.raises(ValueError, match="q must be symmetric"):
+        spectral.horizon_gramians(-np.eye(2), np.array([[1.0, 0.5], [0.0, 1.0]]), 1.0)
+    with pytest.raises(ValueError, match="q0 must be symmetric"):
+        spectral.horizon_gramians(-np.eye(2), np.eye(2), 1.0, q0=np.triu(np.ones((2, 2))))
 
 
 @pytest.mark.bad_input

@@ -122,12 +122,12 @@ def spectral_ride_objective(
                 stroke = jnp.max(stroke_rms(p, gq=g, horizon=stroke_horizon))
                 return cov.rms[k], cov.status, stroke
             # One state space (all 20 states) for the indicator and the strokes, one Gramian
-            # pass for the noise and one for the initial shimmy.
+            # pass for the noise and the initial shimmy together.
             ss = shimmy_road_state_space(p, gq=g, outputs="all")
             t = jnp.asarray(horizon, float)
-            gram, s, _ = horizon_gramians(ss.A, ss.B @ ss.B.T, t)
             z0 = shimmy_initial_state(p, ss)
-            gram0, _, _ = horizon_gramians(ss.A, jnp.outer(z0, z0), t)
+            gram, s, _, gram0 = horizon_gramians(ss.A, ss.B @ ss.B.T, t,
+                                                 q0=jnp.outer(z0, z0))
             c = ss.C
             ms = c[k] @ (s + gram0) @ c[k] / t
             strokes = jnp.sqrt(jnp.diagonal(c[-2:] @ gram @ c[-2:].T))

@@ -22,19 +22,16 @@ Finite horizon from rest. The covariance at ``t`` of a state started at rest is 
 ``G(t) = ∫₀ᵗ e^{As} Q e^{Aᵀs} ds`` (``Ġ = A G + G Aᵀ + Q``, ``G(0) = 0``). Its time average
 over ``[0, T]`` needs ``S(T) = ∫₀ᵀ G dt = ∫₀ᵀ (T − s) e^{As} Q e^{Aᵀs} ds``. Both come from
 the moments ``M₀(t) = ∫₀ᵗ e^{As} Q e^{Aᵀs} ds`` and ``M₁(t) = ∫₀ᵗ s e^{As} Q e^{Aᵀs} ds``:
-``G = M₀``, ``S = T M₀ − M₁``. On a short interval ``h = T / 2^k`` they are blocks of one
-matrix exponential (Van Loan's construction; a Taylor polynomial, as ``‖A‖ h`` is small),
-
-    exp([[−A, I, 0], [0, −A, Q], [0, 0, Aᵀ]] h) = [[e^{−Ah}, ·, e^{−Ah} S(h)],
-                                                   [0, e^{−Ah}, e^{−Ah} G(h)],
-                                                   [0, 0, e^{Aᵀh}]],
-
-and ``k`` exact doublings ``M₀(2t) = M₀ + Φ M₀ Φᵀ``, ``M₁(2t) = M₁ + Φ (M₁ + t M₀) Φᵀ``,
-``Φ = e^{At}``, ``Φ(2t) = Φ²``, carry them to ``T``. The short first interval keeps
-``e^{−Ah}`` finite for the fast stable modes (a node time constant of milliseconds over 10 s
-would overflow it), and the doublings need neither stability nor invertibility of ``A``: the
-finite-horizon covariance exists for unstable and marginal systems too. It is differentiable by
-JAX as it is (a matrix exponential and products; no iteration).
+``G = M₀``, ``S = T M₀ − M₁``. On a short interval ``h = T / 2^k`` they are Taylor series
+in the Lyapunov operator ``L(X) = A X + X Aᵀ`` (``e^{As} Q e^{Aᵀs} = Σ_j s^j/j! L^j(Q)``, so
+``M₀(h) = Σ_j h^{j+1}/(j+1)! L^j(Q)`` and ``M₁(h) = Σ_j h^{j+2} (j+1)/(j+2)! L^j(Q)``; the
+terms of a symmetric ``Q`` stay symmetric, so each is one matrix product), and ``Φ(h) − I`` is
+the Taylor series of ``e^{Ah} − I``. Then ``k`` exact doublings ``M₀(2t) = M₀ + Φ M₀ Φᵀ``,
+``M₁(2t) = M₁ + Φ (M₁ + t M₀) Φᵀ``, ``Φ = e^{At}``, ``Φ(2t) = Φ²``, carry them to ``T``. A
+second matrix ``Q₀`` (the ``z₀ z₀ᵀ`` of a deterministic start) rides along the same doublings.
+Only forward exponentials appear, and the doublings need neither stability nor invertibility of
+``A``: the finite-horizon covariance exists for unstable and marginal systems too. It is
+differentiable by JAX as it is (polynomials and products; no iteration).
 """
 
 from __future__ import annotations
@@ -152,7 +149,7 @@ def lyapunov_residual(a, q, p) -> Float[Array, ...]:
     return norm(r) / (2 * norm(a) * norm(p) + norm(q))
 
 
-#: Order of the Taylor polynomial of the first interval's exponential (module docstring).
+#: Order of the Taylor polynomials of the first interval (module docstring).
 TAYLOR_ORDER = 8
 
 
@@ -168,78 +165,114 @@ def _taylor_expm1(m, order=TAYLOR_ORDER):
     return m @ e
 
 
-def _short_interval(a, q, h):
-    """``(Φ(h) − I, M₀(h), M₁(h))`` from one Van Loan exponential (module docstring)."""
-    n = a.shape[-1]
-    z, eye = jnp.zeros_like(a), jnp.eye(n, dtype=a.dtype)
-    # Q enters the blocks linearly; scaled to the size of A so that the series converges as
-    # fast as for A alone.
-    scale = jnp.maximum(jnp.max(jnp.abs(q)), jnp.finfo(a.dtype).tiny)
-    big = jnp.block([[-a, eye, z], [z, -a, q / scale], [z, z, a.T]]) * h
-    e = _taylor_expm1(big)
-    step = e[2 * n:, 2 * n:].T  # e^{Ah} − I
-    phi = eye + step
-    g = scale * (phi @ e[n:2 * n, 2 * n:])
-    s = scale * (phi @ e[:n, 2 * n:])
-    return step, g, h * g - s
+def _sym(x):
+    return 0.5 * (x + x.T)
+
+
+def _moments(a, q, h, order=TAYLOR_ORDER):
+    """``(M₀(h), M₁(h))`` of a symmetric ``Q`` on a short interval, by the series
+    ``e^{As} Q e^{Aᵀs} = Σ_k s^k/k! L^k(Q)`` of the Lyapunov operator ``L(X) = A X + X Aᵀ``
+    (module docstring): with ``T_k = h^k/k! L^k(Q)``, ``M₀ = h Σ T_k/(k+1)`` and
+    ``M₁ = h² Σ T_k/(k+2)``. ``‖L‖ h ≤ 2 ‖A‖ h``; the terms stay symmetric, so ``L`` is one
+    product, ``A X + (A X)ᵀ``."""
+    term, m0, m1 = q, q, 0.5 * q
+    for k in range(1, order + 1):
+        ax = a @ term
+        term = (h / k) * (ax + ax.T)
+        m0 = m0 + term / (k + 1)
+        m1 = m1 + term / (k + 2)
+    return h * m0, h * h * m1
 
 
 def _spread(e, x):
-    """``Φ X Φᵀ`` for ``Φ = I + E``, without forming ``Φ`` (module docstring)."""
+    """``Φ X Φᵀ`` for ``Φ = I + E`` and a symmetric ``X``, without forming ``Φ`` (module
+    docstring)."""
     ex = e @ x
-    return x + ex + x @ e.T + ex @ e.T
+    return x + ex + ex.T + ex @ e.T
 
 
-def _horizon(a, q, t, doublings):
+def _horizon(a, q, t, doublings, q0=None):
+    """``(M₀(T), S(T), Φ(T), M₀⁽⁰⁾(T))`` for symmetric `q` and `q0` (the last ``None``
+    without `q0`), all from one sequence of doublings."""
     h = t / 2.0**doublings
-    step, m0, m1 = _short_interval(a, q, h)
+    step = _taylor_expm1(a * h)
+    m0, m1 = _moments(a, q, h)
+    n0 = _moments(a, q0, h)[0] if q0 is not None else None
 
     def double(carry, _):
-        e, m0, m1, span = carry
+        e, m0, m1, n0, span = carry
         m1 = m1 + _spread(e, m1 + span * m0)
         m0 = m0 + _spread(e, m0)
-        return (2.0 * e + e @ e, m0, m1, 2.0 * span), None
+        n0 = None if n0 is None else n0 + _spread(e, n0)
+        return (2.0 * e + e @ e, m0, m1, n0, 2.0 * span), None
 
-    (step, m0, m1, _), _ = jax.lax.scan(double, (step, m0, m1, h), None, length=doublings)
-    return m0, t * m0 - m1, jnp.eye(a.shape[-1], dtype=a.dtype) + step
+    (step, m0, m1, n0, _), _ = jax.lax.scan(double, (step, m0, m1, n0, h), None,
+                                            length=doublings)
+    return m0, t * m0 - m1, jnp.eye(a.shape[-1], dtype=a.dtype) + step, n0
 
 
 def horizon_gramians(a: Float[Array, "... n n"], q: Float[Array, "... n n"], horizon, *,
-                     doublings: int = 24):
+                     doublings: int = 24, q0=None):
     """The covariance ``G(T)`` at the horizon ``T`` of ``ż = A z + B w`` started at rest, and
     ``S(T) = ∫₀ᵀ G(t) dt`` (so ``S/T`` is the time-averaged covariance over ``[0, T]``).
 
     **Arguments:**
 
-    - `a`, `q`: ``A`` and ``Q = B W Bᵀ``, shapes ``(..., n, n)``.
+    - `a`, `q`: ``A`` and ``Q = B W Bᵀ``, shapes ``(..., n, n)``; ``Q`` symmetric (a concrete
+      `q` that is not raises; of a traced one the symmetric part is used).
     - `horizon`: ``T`` [s], > 0 (may be traced).
     - `doublings`: ``k``, the first interval is ``h = T / 2^k`` (module docstring). Its
-      exponential is a Taylor polynomial of order :data:`TAYLOR_ORDER`, accurate to round-off
-      while ``‖A‖ h ≤ 0.05`` (truncation ``0.05⁹/9! ≈ 5e-18``): the default 24 covers
-      ``‖A‖ T`` up to about 8·10⁵.
+      exponential and moments are Taylor polynomials of order :data:`TAYLOR_ORDER`, accurate
+      to round-off while ``‖A‖ h ≤ 0.05`` (truncation ``0.1⁹/9! ≈ 3e-15`` for the moments,
+      whose operator has twice the norm of ``A``): the default 24 covers ``‖A‖ T`` up to about
+      8·10⁵.
+    - `q0`: optional second symmetric matrix (for instance ``z₀ z₀ᵀ`` of a deterministic start
+      ``z₀``): its Gramian ``G₀(T) = ∫₀ᵀ e^{As} Q₀ e^{Aᵀs} ds`` is carried through the same
+      doublings, at a fraction of a second call's cost.
 
     **Returns:**
 
     ``(G(T), S(T), Φ(T))``, each of the shape of `q`, with the transition matrix
-    ``Φ(T) = e^{AT}``. ``A`` need not be stable.
+    ``Φ(T) = e^{AT}``; with `q0`, ``(G(T), S(T), Φ(T), G₀(T))``. ``A`` need not be stable.
     """
     check_square("a", a)
     check_square("q", q)
+    _check_symmetric("q", q)
+    if q0 is not None:
+        check_square("q0", q0)
+        _check_symmetric("q0", q0)
     if not (isinstance(doublings, int) and 0 <= doublings <= 60):
         raise ValueError(f"doublings must be an integer in 0..60 (got {doublings!r})")
     t = jnp.asarray(horizon, float)
     if is_concrete(t) and not np.all(np.isfinite(np.asarray(t)) & (np.asarray(t) > 0)):
         raise ValueError(f"horizon must be finite and > 0 [s] (got {np.asarray(t).tolist()})")
-    return _horizon_batch(jnp.asarray(a, float), jnp.asarray(q, float), t, doublings)
+    out = _horizon_batch(jnp.asarray(a, float), jnp.asarray(q, float), t, doublings,
+                         None if q0 is None else jnp.asarray(q0, float))
+    return out if q0 is not None else out[:3]
+
+
+def _check_symmetric(name, q):
+    if is_concrete(q):
+        x = np.asarray(q, float)
+        scale = np.max(np.abs(x), initial=0.0)
+        if np.max(np.abs(x - np.swapaxes(x, -1, -2)), initial=0.0) > 1e-10 * scale:
+            raise ValueError(f"{name} must be symmetric (a covariance intensity B W Bᵀ)")
 
 
 @functools.partial(jax.jit, static_argnums=(3,))
-def _horizon_batch(a, q, t, doublings):
-    batch = jnp.broadcast_shapes(a.shape[:-2], q.shape[:-2], t.shape)
+def _horizon_batch(a, q, t, doublings, q0):
+    shapes = [a.shape[:-2], q.shape[:-2], t.shape] + ([] if q0 is None else [q0.shape[:-2]])
+    batch = jnp.broadcast_shapes(*shapes)
     a = jnp.broadcast_to(a, batch + a.shape[-2:])
     q = jnp.broadcast_to(q, batch + q.shape[-2:])
     t = jnp.broadcast_to(t, batch)
-    fn = lambda a_, q_, t_: _horizon(a_, q_, t_, doublings)  # noqa: E731
+    if q0 is None:
+        fn = lambda a_, q_, t_: _horizon(a_, _sym(q_), t_, doublings)[:3]  # noqa: E731
+        args = (a, q, t)
+    else:
+        q0 = jnp.broadcast_to(q0, batch + q0.shape[-2:])
+        fn = lambda a_, q_, t_, p_: _horizon(a_, _sym(q_), t_, doublings, _sym(p_))  # noqa: E731
+        args = (a, q, t, q0)
     for _ in batch:
         fn = jax.vmap(fn)
-    return fn(a, q, t)
+    return fn(*args)

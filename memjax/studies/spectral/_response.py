@@ -233,16 +233,18 @@ def horizon_covariance(ss: StateSpace, intensity=1.0, horizon=10.0, *, initial_s
     w = _white(ss, intensity)
     q = ss.B @ w @ jnp.swapaxes(ss.B, -1, -2)
     t = jnp.asarray(horizon, float)
-    g, s, phi = horizon_gramians(ss.A, q, t, doublings=doublings)
-    moment = s / t[..., None, None] if average else g
-    if initial_state is not None:
-        z0 = jnp.asarray(initial_state, float)
-        if z0.shape[-1:] != (ss.n_states,):
-            raise ValueError(f"initial_state must have {ss.n_states} entries, one per state "
-                             f"(got shape {z0.shape})")
+    z0 = None if initial_state is None else jnp.asarray(initial_state, float)
+    if z0 is not None and z0.shape[-1:] != (ss.n_states,):
+        raise ValueError(f"initial_state must have {ss.n_states} entries, one per state "
+                         f"(got shape {z0.shape})")
+    if z0 is not None and average:
         q0 = z0[..., :, None] * z0[..., None, :]
+        g, s, phi, g0 = horizon_gramians(ss.A, q, t, doublings=doublings, q0=q0)
+    else:
+        g, s, phi = horizon_gramians(ss.A, q, t, doublings=doublings)
+    moment = s / t[..., None, None] if average else g
+    if z0 is not None:
         if average:
-            g0, _, _ = horizon_gramians(ss.A, q0, t, doublings=doublings)
             moment = moment + g0 / t[..., None, None]
         else:
             m = (phi @ z0[..., :, None])[..., 0]
