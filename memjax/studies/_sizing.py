@@ -312,7 +312,6 @@ def size_meminerter(
     geometry = _Geometry(free=free, lo={n: jnp.asarray(box[n][0], float) for n in free},
                          hi={n: jnp.asarray(box[n][1], float) for n in free},
                          fixed={n: jnp.asarray(getattr(device, n), float) for n in GEOMETRY})
-    u = geometry.inverse(device)
     margin = jnp.asarray(stroke_margin, float)
 
     def evaluate(u_, j0, k):
@@ -323,6 +322,17 @@ def size_meminerter(
             np.isfinite(np.asarray(g)).all() for g in jax.tree.leaves(grad))
         return finite, (u_, value, grad, j, peak, float(weight(k))), has_stroke
 
+    u = geometry.inverse(device)
+    j0, has_stroke = _normalisation(evaluate, u, device, stroke_margin)
+    rows, stalled = _descend(evaluate, optimizer, u, j0, steps=steps,
+                             max_halvings=max_halvings, progress=progress)
+    return _result(rows, geometry, has_stroke, stalled, box=box, stroke_margin=stroke_margin,
+                   active_tol=active_tol)
+
+
+def _normalisation(evaluate, u, device, stroke_margin):
+    """``|J|`` at the initial design (the loss's scale) and whether the objective returns a
+    peak stroke; raises unless that design is finite, non-zero and strictly feasible."""
     _, (_, value, _, j, peak, _), has_stroke = evaluate(u, jnp.asarray(1.0, float), 0)
     if not np.isfinite(float(j)) or float(j) == 0:
         raise ValueError(f"the objective at the initial design must be finite and non-zero "
@@ -331,7 +341,13 @@ def size_meminerter(
         raise ValueError(f"the initial design violates the stroke margin (peak stroke "
                          f"{float(peak)} m, limit {float(device.max_stroke) - stroke_margin} m):"
                          " the barrier needs a strictly feasible start")
-    j0 = jnp.abs(j)
+    return jnp.abs(j), has_stroke
+
+
+def _descend(evaluate, optimizer, u, j0, *, steps, max_halvings, progress):
+    """The optimiser's steps, each halved until loss and gradient are finite: the rows
+    ``(u, loss, grad, J, peak, barrier weight, halvings)`` from the start, and whether a step
+    found no finite point within `max_halvings`."""
     _, current, _ = evaluate(u, j0, 0)
     rows = [current + (0,)]
     state = optimizer.init(u)
@@ -351,7 +367,12 @@ def size_meminerter(
             current = candidate
             rows.append(current + (halvings,))
             bar.update(1)
+    return rows, stalled
 
+
+def _result(rows, geometry, has_stroke, stalled, *, box, stroke_margin, active_tol):
+    """The :class:`SizingResult` of the rows of :func:`_descend`: the best design visited,
+    its slacks and the history."""
     devices = [geometry.device(r[0]) for r in rows]
     objectives = np.array([float(r[3]) for r in rows])
     peaks = np.array([float(r[4]) for r in rows])

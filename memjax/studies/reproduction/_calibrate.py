@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import math
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import equinox as eqx
@@ -183,12 +184,59 @@ def calibrate(out="reproduce_out", steps: int = 60, progress: bool = True, *,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    loss_fn = make_loss(loads)
-    value_and_grad = eqx.filter_jit(jax.value_and_grad(loss_fn, has_aux=True))
+    value_and_grad = eqx.filter_jit(jax.value_and_grad(make_loss(loads), has_aux=True))
+    report = _header(loads, learning_rate, optimiser)
+
+    def save():
+        write_json(out / "calibration.json", report)
+        write_text(out / "calibration.md", _markdown(report))
+
+    def elapsed():
+        return round(time.perf_counter() - start, 2)
+
+    bar = _tqdm(len(SCAN_LENGTHS) + steps, progress)
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        # The adaptive programs of the last stage take the fitted values as data: compiled
+        # here, at the defaults, while the gradient compiles and the fit runs.
+        warm_up = pool.submit(pulse_cases, keep_series=())
+        try:
+            best_u = _scan_start(value_and_grad, report, bar)
+            report["elapsed_s"]["scan"] = elapsed()
+            report["start"] = _physical_floats(best_u)
+            opt = optax.adam(learning_rate) if optimiser is None else optimiser
+            best = _fit(value_and_grad, opt, best_u, steps, report, bar, save)
+        finally:
+            bar.close()
+        # Wait for it without raising: whatever failed there fails again, and is reported,
+        # in the run at the fitted values.
+        warm_up.exception()
+    report["elapsed_s"]["fit"] = elapsed()
+    if best is None:
+        report["failed"] = "no step with all runs successful"
+        save()
+        return report
+    fitted = _physical_floats(best["u"])
+    report["result"] = {"best_step": best["step"], "loss": best["loss"], **fitted}
+    report["residuals"] = {
+        load: {k: {"fitted": float(best["ptp"][j, n]), "paper": TABLE4[load][k][0],
+                   "log_residual": float(np.log(best["ptp"][j, n] / TABLE4[load][k][0]))}
+               for n, k in enumerate(INDICATORS)} for j, load in enumerate(loads)}
+    save()
+    report["methods_at_fit"] = _methods_at_fit(fitted, progress)
+    report["elapsed_s"]["total"] = elapsed()
+    save()
+    return report
+
+
+def _defaults() -> dict:
     defaults = ShimmyParams()
-    default_values = {"pulse_length": float(defaults.pulse_length), "J_br": float(defaults.J_br),
-                      "theta0": float(defaults.theta1_0), "theta3_0": float(defaults.theta3_0)}
-    report = {
+    return {"pulse_length": float(defaults.pulse_length), "J_br": float(defaults.J_br),
+            "theta0": float(defaults.theta1_0), "theta3_0": float(defaults.theta3_0)}
+
+
+def _header(loads, learning_rate, optimiser) -> dict:
+    """The report before the fit: what is fitted, to what, how and from which defaults."""
+    return {
         "what": "a least-squares fit of unstated parameters to the integrated-method column of "
                 "Table 4; a fit, not a reproduction",
         "fitted": list(FITTED), "loads": list(loads),
@@ -200,21 +248,19 @@ def calibrate(out="reproduce_out", steps: int = 60, progress: bool = True, *,
         "simulation": f"Tsit5, {FIT_STEPS} equal steps over 5 s (memjax.simulate_batch, the "
                       f"three loads in lockstep), PTP of the samples every "
                       f"{FIT_SAVE_DT * 1e3:g} ms",
-        "defaults": default_values,
+        "defaults": _defaults(),
         "scan": [], "history": [], "elapsed_s": {},
     }
 
-    def save():
-        write_json(out / "calibration.json", report)
-        write_text(out / "calibration.md", _markdown(report))
 
-    bar = _tqdm(len(SCAN_LENGTHS) + steps, progress)
+def _scan_start(value_and_grad, report, bar):
+    """The starting point: the best of a forward scan over l at the default J_br and initial
+    angles (each entry in ``report["scan"]``)."""
     bar.set_postfix_str("compiling the gradient")
-    # Starting point: forward scan over l at the default J_br and initial angles.
+    d = report["defaults"]
     best_u, best_loss = None, math.inf
     for length in SCAN_LENGTHS:
-        u = to_unconstrained(length, default_values["J_br"], default_values["theta0"],
-                             default_values["theta3_0"])
+        u = to_unconstrained(length, d["J_br"], d["theta0"], d["theta3_0"])
         (value, _), _ = value_and_grad(u)
         value = float(value)
         report["scan"].append({"pulse_length": length, "loss": value})
@@ -222,57 +268,46 @@ def calibrate(out="reproduce_out", steps: int = 60, progress: bool = True, *,
             best_u, best_loss = u, value
         bar.set_postfix_str(f"scan l={length:g} m: loss {value:.3f}")
         bar.update(1)
-    report["elapsed_s"]["scan"] = round(time.perf_counter() - start, 2)
-    report["start"] = _physical_floats(best_u)
-    opt = optax.adam(learning_rate) if optimiser is None else optimiser
-    u, state = best_u, opt.init(best_u)
-    best = {"loss": math.inf}
-    try:
-        for i in range(steps + 1):
-            (value, (ptp, status)), grad = value_and_grad(u)
-            value = float(value)
-            entry = {"step": i, "loss": value, **_physical_floats(u),
-                     "status": np.asarray(status).tolist(),
-                     "grad_norm": float(jnp.linalg.norm(grad))}
-            report["history"].append(entry)
-            if value < best["loss"] and not np.any(np.asarray(status)):
-                best = {"loss": value, "u": u, "ptp": np.asarray(ptp), "step": i}
-            if i == steps:
-                break
-            updates, state = opt.update(grad, state, u)
-            u = optax.apply_updates(u, updates)
-            bar.set_postfix_str(f"loss {value:.4f}")
-            bar.update(1)
-            if i % 10 == 0:
-                save()
-    finally:
-        bar.close()
-    report["elapsed_s"]["fit"] = round(time.perf_counter() - start, 2)
-    if "u" not in best:
-        report["failed"] = "no step with all runs successful"
-        save()
-        return report
-    fitted = _physical_floats(best["u"])
-    report["result"] = {"best_step": best["step"], "loss": best["loss"], **fitted}
-    report["residuals"] = {
-        load: {k: {"fitted": float(best["ptp"][j, n]), "paper": TABLE4[load][k][0],
-                   "log_residual": float(np.log(best["ptp"][j, n] / TABLE4[load][k][0]))}
-               for n, k in enumerate(INDICATORS)} for j, load in enumerate(loads)}
-    save()
-    # Both methods at the fitted values, with the settings of `memjax reproduce` (adaptive steps,
-    # 1 ms samples): the integrated values check the fit, the errors compare with the paper's.
+    return best_u
+
+
+def _fit(value_and_grad, opt, u, steps, report, bar, save):
+    """`steps` optimiser steps from `u`, each entry in ``report["history"]`` (saved every 10
+    steps): the best step with all runs successful, or None."""
+    state = opt.init(u)
+    best = None
+    for i in range(steps + 1):
+        (value, (ptp, status)), grad = value_and_grad(u)
+        value = float(value)
+        report["history"].append({"step": i, "loss": value, **_physical_floats(u),
+                                  "status": np.asarray(status).tolist(),
+                                  "grad_norm": float(jnp.linalg.norm(grad))})
+        if (value < (math.inf if best is None else best["loss"])
+                and not np.any(np.asarray(status))):
+            best = {"loss": value, "u": u, "ptp": np.asarray(ptp), "step": i}
+        if i == steps:
+            break
+        updates, state = opt.update(grad, state, u)
+        u = optax.apply_updates(u, updates)
+        bar.set_postfix_str(f"loss {value:.4f}")
+        bar.update(1)
+        if i % 10 == 0:
+            save()
+    return best
+
+
+def _methods_at_fit(fitted: dict, progress: bool) -> dict:
+    """Both methods at the fitted values, with the settings of ``memjax reproduce`` (adaptive
+    steps, 1 ms samples): the integrated values check the fit, the errors compare with the
+    paper's."""
     with Phases("memjax calibrate", 1, progress)("both methods at the fitted values "
-                                                  "(adaptive runs, compiling)"):
+                                                  "(adaptive runs)"):
         at_fit = pulse_cases(keep_series=(), pulse_length=fitted["pulse_length"],
                              J_br=fitted["J_br"], theta1_0=fitted["theta0"],
                              theta2_0=fitted["theta0"], theta3_0=fitted["theta3_0"])
-    report["methods_at_fit"] = {
-        load: {"status": r.message, "integrated": r.integrated, "classical": r.classical,
-               "error": r.error, "paper_error": {k: TABLE4[load][k][2] for k in INDICATORS}}
-        for load, r in at_fit.items()}
-    report["elapsed_s"]["total"] = round(time.perf_counter() - start, 2)
-    save()
-    return report
+    return {load: {"status": r.message, "integrated": r.integrated, "classical": r.classical,
+                   "error": r.error, "paper_error": {k: TABLE4[load][k][2] for k in INDICATORS}}
+            for load, r in at_fit.items()}
 
 
 def _markdown(report: dict) -> str:

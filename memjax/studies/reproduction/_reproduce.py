@@ -14,8 +14,11 @@ What is run (all with the documented defaults of :class:`~memjax.models.shimmy.S
   in the same lockstep batch: one batch per method for all seeds.
 
 The cases are run by :mod:`._cases`, reported by :mod:`._report` and judged by :mod:`._trends`;
-this module puts them together. Every output file is written atomically (temporary file and
-``os.replace``) as soon as its data exist, so a later failure loses nothing already written.
+this module puts them together. The two case sets are independent: the random-road cases are
+traced, compiled and run from a second thread while the pulse cases are (the compilations,
+most of the run, then take both cores; the tables are the same either way). Every output file
+is written atomically (temporary file and ``os.replace``) as soon as its data exist, so a
+later failure loses nothing already written.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import platform
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import jax
@@ -105,6 +109,46 @@ def reproduce(out="reproduce_out", quick: bool = False, progress: bool = True,
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    plan = _plan(quick, seed)
+    stages = _Stages(out / "summary.json", plan.summary)
+    bar = _tqdm(2 * len(LOADS) + 2 * len(RANDOM_CASES) * len(plan.seeds), progress)
+    try:
+        bar.set_postfix_str("pulse and random roads (compiling)")
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            # The road of `seed` (Table 5) and those of the seed median, all in one batch,
+            # traced and compiled while the pulse cases are.
+            random_runs = pool.submit(
+                random_cases_by_seed, plan.seeds, duration=plan.random_t,
+                keep_series=[(seed, "2")],
+                on_method=_step(bar, len(RANDOM_CASES) * len(plan.seeds), "random"))
+            pulse = pulse_cases(duration=plan.pulse_t,
+                                on_method=_step(bar, len(LOADS), "pulse"))
+            stages.record("pulse", _write_pulse(out, pulse, plan))
+            per_seed = random_runs.result()
+        stages.record("random", _write_random(out, per_seed[seed], plan))
+        stages.record("trends", _write_trends(out, pulse, per_seed, plan))
+    except BaseException as exc:
+        stages.fail(exc)
+        raise
+    finally:
+        bar.close()
+    return stages.finish()
+
+
+@dataclasses.dataclass(frozen=True)
+class _Plan:
+    """What a run of :func:`reproduce` does: its horizons, its road seeds (Table 5's first,
+    then the seed median's) and the summary it starts from (settings and environment)."""
+
+    quick: bool
+    seed: int
+    pulse_t: float
+    random_t: float
+    seeds: tuple
+    summary: dict
+
+
+def _plan(quick: bool, seed: int) -> _Plan:
     defaults = ShimmyParams()
     pulse_t = QUICK_PULSE_DURATION if quick else float(defaults.pulse_duration)
     random_t = QUICK_RANDOM_DURATION if quick else float(defaults.random_duration)
@@ -122,101 +166,107 @@ def reproduce(out="reproduce_out", quick: bool = False, progress: bool = True,
                         "backend": jax.default_backend()},
         "stages_completed": [], "elapsed_s": {}, "files": [],
     }
-    start = time.perf_counter()
-    summary_path = out / "summary.json"
+    median = () if quick else tuple(x for x in MEDIAN_SEEDS if x != seed)
+    return _Plan(quick=quick, seed=seed, pulse_t=pulse_t, random_t=random_t,
+                 seeds=(seed, *median), summary=summary)
 
-    def record(stage, files):
-        summary["stages_completed"].append(stage)
-        summary["elapsed_s"][stage] = round(time.perf_counter() - start, 2)
-        summary["files"] += [str(Path(f).name) for f in files]
-        write_json(summary_path, summary)
 
-    seeds = () if quick else tuple(x for x in MEDIAN_SEEDS if x != seed)
-    bar = _tqdm(2 * len(LOADS) + 2 * len(RANDOM_CASES) * (1 + len(seeds)), progress)
-    try:
-        def step(n, stage):
-            def update(method):
-                bar.set_postfix_str(f"{stage} {method}")
-                bar.update(n)
-            return update
+class _Stages:
+    """The summary file, rewritten atomically after every stage with its files and time."""
 
-        bar.set_postfix_str("pulse (compiling)")
-        pulse = pulse_cases(duration=pulse_t, on_method=step(len(LOADS), "pulse"))
-        files = [write_text(out / "table4.csv", _csv("4", pulse, TABLE4, _load_label)),
-                 write_text(out / "table4.md", _markdown(
-                     f"Table 4: PTP under the pulse of eq 79 (v = 10 m/s, {pulse_t:g} s)",
-                     pulse, TABLE4, _load_label, "ptp")),
-                 _figure(out / "fig8_pulse_no_load.png", pulse["none"],
-                         "Fig 8 style: pulse excitation, no load (memjax, default parameters)")]
-        summary["table4"] = {k: _case_json(r) for k, r in pulse.items()}
-        summary["table4_error_range"] = _error_range(pulse)
-        summary["table4_stopped"] = stopped_cases(pulse)
-        summary["paper_table4_error_range"] = printed_error_range(TABLE4)
-        record("pulse", files)
+    def __init__(self, path: Path, summary: dict):
+        self.path, self.summary, self.start = path, summary, time.perf_counter()
 
-        bar.set_postfix_str("random roads (compiling)")
-        # The road of `seed` (Table 5) and those of the seed median, all in one batch.
-        per_seed = random_cases_by_seed(
-            (seed, *seeds), duration=random_t, keep_series=[(seed, "2")],
-            on_method=step(len(RANDOM_CASES) * (1 + len(seeds)), "random"))
-        rnd = per_seed[seed]
-        paper5 = {str(k): v for k, v in TABLE5.items()}
-        files = [write_text(out / "table5.csv", _csv("5", rnd, paper5, _case_label)),
-                 write_text(out / "table5.md", _markdown(
-                     f"Table 5: RMS under the random road of eq 80 ({random_t:g} s, "
-                     f"seed {seed})", rnd, paper5, _case_label, "rms")),
-                 _figure(out / "fig10_random_case2.png", rnd["2"],
-                         "Fig 10 style: random road, case (2) class B, 20 m/s, no load "
-                         "(memjax, default parameters)")]
-        summary["table5"] = {k: _case_json(r) for k, r in rnd.items()}
-        table5 = {k: r for k, r in rnd.items() if k in paper5}
-        summary["table5_error_range"] = _error_range(table5)
-        summary["table5_stopped"] = stopped_cases(table5)
-        summary["table5_complete_cases"] = sum(r.ok for r in table5.values())
-        summary["paper_table5_error_range"] = printed_error_range(TABLE5)
-        record("random", files)
+    def record(self, stage: str, written: tuple[list, dict]) -> None:
+        files, entries = written
+        self.summary.update(entries)
+        self.summary["stages_completed"].append(stage)
+        self.summary["elapsed_s"][stage] = round(time.perf_counter() - self.start, 2)
+        self.summary["files"] += [str(Path(f).name) for f in files]
+        write_json(self.path, self.summary)
 
-        # Trend verdicts; in a full run on the median over several roads.
-        used = sorted(per_seed)
-        median = {c: {k: float(np.median([per_seed[x][c].error[k] for x in used]))
-                      for k in INDICATORS} for c in RANDOM_CASES}
-        spread = {c: {k: [min(per_seed[x][c].error[k] for x in used),
-                          max(per_seed[x][c].error[k] for x in used)] for k in INDICATORS}
-                  for c in RANDOM_CASES}
-        complete = {c: sum(per_seed[x][c].ok for x in used) for c in RANDOM_CASES}
-        files = []
-        if len(used) > 1:
-            files.append(write_text(out / "table5_median.md",
-                                    _median_markdown(median, spread, complete, used)))
-            summary["table5_median"] = {"seeds": used, "median": median, "min_max": spread,
-                                        "complete": complete}
-        source = (f"median over road seeds {used[0]}-{used[-1]}" if len(used) > 1
-                  else f"road seed {seed}")
-        rows = trend_verdicts({c: r.error for c, r in pulse.items()}, median)
-        # The medians mix runs that reached the end with runs stopped early (over their valid
-        # windows): the label says how many of each case's runs are complete.
-        medians = [e for c in median if c.isdigit() for e in median[c].values()
-                   if np.isfinite(e)]
-        counts = ", ".join(f"({c}) {complete[c]}/{len(used)}" for c in median if c.isdigit())
-        ranges = {"pulse (Table 4, cases that ran to the end)": (
-                      summary["table4_error_range"], summary["paper_table4_error_range"]),
-                  f"random (Table 5, {source}; runs complete: {counts}, the others over "
-                  f"their valid windows)": (
-                      [min(medians), max(medians)] if medians else [None, None],
-                      summary["paper_table5_error_range"])}
-        files.append(write_text(out / "trends.md", _trends_markdown(rows, source,
-                                                                     ranges)))
-        summary["trends"] = {"random_errors": source, "rows": rows}
-        record("trends", files)
-    except BaseException as exc:
-        summary["failed"] = f"{type(exc).__name__}: {exc}"
-        write_json(summary_path, summary)
-        raise
-    finally:
-        bar.close()
-    summary["elapsed_s"]["total"] = round(time.perf_counter() - start, 2)
-    write_json(summary_path, summary)
-    return summary
+    def fail(self, exc: BaseException) -> None:
+        self.summary["failed"] = f"{type(exc).__name__}: {exc}"
+        write_json(self.path, self.summary)
+
+    def finish(self) -> dict:
+        self.summary["elapsed_s"]["total"] = round(time.perf_counter() - self.start, 2)
+        write_json(self.path, self.summary)
+        return self.summary
+
+
+def _step(bar, n: int, stage: str):
+    """The progress callback of one stage's batched runs (one call per method)."""
+    def update(method):
+        bar.set_postfix_str(f"{stage} {method}")
+        bar.update(n)
+    return update
+
+
+def _write_pulse(out: Path, pulse: dict, plan: _Plan):
+    """Table 4 and Fig 8: the files and the summary's entries."""
+    files = [write_text(out / "table4.csv", _csv("4", pulse, TABLE4, _load_label)),
+             write_text(out / "table4.md", _markdown(
+                 f"Table 4: PTP under the pulse of eq 79 (v = 10 m/s, {plan.pulse_t:g} s)",
+                 pulse, TABLE4, _load_label, "ptp")),
+             _figure(out / "fig8_pulse_no_load.png", pulse["none"],
+                     "Fig 8 style: pulse excitation, no load (memjax, default parameters)")]
+    return files, {"table4": {k: _case_json(r) for k, r in pulse.items()},
+                   "table4_error_range": _error_range(pulse),
+                   "table4_stopped": stopped_cases(pulse),
+                   "paper_table4_error_range": printed_error_range(TABLE4)}
+
+
+def _write_random(out: Path, rnd: dict, plan: _Plan):
+    """Table 5 (on Table 5's road seed) and Fig 10: the files and the summary's entries."""
+    paper5 = {str(k): v for k, v in TABLE5.items()}
+    files = [write_text(out / "table5.csv", _csv("5", rnd, paper5, _case_label)),
+             write_text(out / "table5.md", _markdown(
+                 f"Table 5: RMS under the random road of eq 80 ({plan.random_t:g} s, "
+                 f"seed {plan.seed})", rnd, paper5, _case_label, "rms")),
+             _figure(out / "fig10_random_case2.png", rnd["2"],
+                     "Fig 10 style: random road, case (2) class B, 20 m/s, no load "
+                     "(memjax, default parameters)")]
+    table5 = {k: r for k, r in rnd.items() if k in paper5}
+    return files, {"table5": {k: _case_json(r) for k, r in rnd.items()},
+                   "table5_error_range": _error_range(table5),
+                   "table5_stopped": stopped_cases(table5),
+                   "table5_complete_cases": sum(r.ok for r in table5.values()),
+                   "paper_table5_error_range": printed_error_range(TABLE5)}
+
+
+def _write_trends(out: Path, pulse: dict, per_seed: dict, plan: _Plan):
+    """The seed median of Table 5's errors (full run) and the trend verdicts of Section 6.3,
+    judged on that median (on Table 5's road alone in a quick run)."""
+    used = sorted(per_seed)
+    median = {c: {k: float(np.median([per_seed[x][c].error[k] for x in used]))
+                  for k in INDICATORS} for c in RANDOM_CASES}
+    spread = {c: {k: [min(per_seed[x][c].error[k] for x in used),
+                      max(per_seed[x][c].error[k] for x in used)] for k in INDICATORS}
+              for c in RANDOM_CASES}
+    complete = {c: sum(per_seed[x][c].ok for x in used) for c in RANDOM_CASES}
+    files, entries = [], {}
+    if len(used) > 1:
+        files.append(write_text(out / "table5_median.md",
+                                _median_markdown(median, spread, complete, used)))
+        entries["table5_median"] = {"seeds": used, "median": median, "min_max": spread,
+                                    "complete": complete}
+    source = (f"median over road seeds {used[0]}-{used[-1]}" if len(used) > 1
+              else f"road seed {plan.seed}")
+    rows = trend_verdicts({c: r.error for c, r in pulse.items()}, median)
+    # The medians mix runs that reached the end with runs stopped early (over their valid
+    # windows): the label says how many of each case's runs are complete.
+    medians = [e for c in median if c.isdigit() for e in median[c].values() if np.isfinite(e)]
+    counts = ", ".join(f"({c}) {complete[c]}/{len(used)}" for c in median if c.isdigit())
+    ranges = {"pulse (Table 4, cases that ran to the end)": (
+                  _error_range(pulse), printed_error_range(TABLE4)),
+              f"random (Table 5, {source}; runs complete: {counts}, the others over "
+              f"their valid windows)": (
+                  [min(medians), max(medians)] if medians else [None, None],
+                  printed_error_range(TABLE5))}
+    files.append(write_text(out / "trends.md", _trends_markdown(rows, source, ranges)))
+    entries["trends"] = {"random_errors": source, "rows": rows}
+    return files, entries
 
 
 def _param_value(v):
