@@ -247,3 +247,44 @@ def test_random_cases_by_seed_match_one_seed_at_a_time():
                                            [getattr(b, field)[k] for k in INDICATORS],
                                            rtol=1e-9, atol=0)
     assert together[3]["2"].series is not None and together[0]["2"].series is None
+
+
+@pytest.mark.slow
+def test_run_method_random_road_matches_vmap_of_simulate():
+    """``run_method`` on a random road (one lockstep ``memjax.simulate_batch``) against an
+    independent route: ``jax.vmap`` of ``simulate_shimmy`` through diffrax, whose equal steps
+    on a random road are the same discrete solution (equal to rounding; 1e-9 relative
+    asserted). Two parallel-damper values of case 4 on the road of seed 0, over 1 s, and the
+    classical method; the statistic over each run's own window, as ``run_method`` documents."""
+    import equinox as eqx
+    import jax
+
+    from memjax.models.shimmy import (
+        ShimmyParams,
+        indicator_values,
+        random_road,
+        simulate_shimmy,
+    )
+    from memjax.studies.reproduction import STOP_MARGIN, run_method, stack_cases
+
+    params = [ShimmyParams.for_load("full", v=30.0, c_p=c) for c in (0.0, 4000.0)]
+    road = random_road(jax.random.key(0), "B", params=params[0], duration=1.0)
+    values, status, t_final = run_method(params, [road, road], t1=1.0, method="classical",
+                                         statistic="rms")
+    ts = jnp.linspace(0.0, 1.0, 1001)
+
+    @eqx.filter_jit
+    def reference(p, r):
+        def one(p_, r_):
+            sol = simulate_shimmy(p_, r_, method="classical", t1=1.0, ts=ts)
+            end = jnp.where(sol.status == 0, sol.t_final, sol.t_final - STOP_MARGIN)
+            v = indicator_values(sol, p_, r_, "rms", (jnp.zeros_like(end), end))
+            return jnp.stack([v[k] for k in INDICATORS]), sol.status, sol.t_final
+
+        return jax.vmap(one)(p, r)
+
+    ref, ref_status, ref_t = reference(stack_cases(params), stack_cases([road, road]))
+    np.testing.assert_array_equal(status, np.asarray(ref_status))
+    np.testing.assert_allclose(t_final, np.asarray(ref_t), rtol=1e-12)
+    got = np.stack([values[k] for k in INDICATORS], axis=-1)
+    np.testing.assert_allclose(got, np.asarray(ref), rtol=1e-9, atol=0)

@@ -18,6 +18,7 @@ from ._cases import pulse_cases as pulse_cases
 from ._cases import random_cases as random_cases
 from ._cases import random_cases_by_seed as random_cases_by_seed
 from ._cases import run_cases as run_cases
+from ._cases import run_method as run_method
 from ._cases import stack_cases as stack_cases
 from ._report import table_rows as table_rows
 from ._reproduce import reproduce as reproduce

@@ -172,6 +172,46 @@ def _evaluate_batch(sol_i, sol_c, params, roads, statistic):
     return jax.vmap(one)(sol_i, sol_c, params, roads)
 
 
+@eqx.filter_jit
+def _one_method_statistics(sol, params, roads, statistic):
+    def one(s, p, road):
+        end = jnp.where(s.status == 0, s.t_final, s.t_final - STOP_MARGIN)
+        window = (jnp.zeros_like(end), end)
+        return indicator_values(s, p, road, statistic, window), s.status, s.t_final
+
+    return jax.vmap(one)(sol, params, roads)
+
+
+def run_method(params, roads, *, t1: float, method: str, statistic: str,
+               save_dt: float = SAVE_DT):
+    """One method on cases that share shapes, by the reproduction's batched paths (adaptive
+    ``jax.vmap`` on a pulse, lockstep on a random road, as :func:`run_cases`), each case's
+    statistic over its own valid window (ending :data:`STOP_MARGIN` before a stop).
+
+    **Arguments:**
+
+    - `params`, `roads`: one :class:`ShimmyParams` and one road per case (same road type and
+      shapes, same static fields).
+    - `t1`: end time [s] (concrete); `save_dt`: save interval [s].
+    - `method`: ``"integrated"`` or ``"classical"``; `statistic`: ``"ptp"`` or ``"rms"``.
+
+    **Returns:**
+
+    ``(values, status, t_final)``: ``{indicator: (N,) array}``, ``(N,)`` status codes and
+    ``(N,)`` end times.
+    """
+    system_for(method)  # build (and cache) the system outside any trace
+    ts = jnp.linspace(0.0, t1, int(round(t1 / save_dt)) + 1)
+    batch_params, batch_roads = stack_cases(params), stack_cases(roads)
+    if isinstance(roads[0], RandomRoad):
+        sol = _run_lockstep(batch_params, batch_roads, ts, t1, method)
+    else:
+        sol = _run_batch(batch_params, batch_roads, ts, t1, method)
+    values, status, t_final = _one_method_statistics(sol, batch_params, batch_roads, statistic)
+    return ({k: np.asarray(v) for k, v in values.items()}, np.asarray(status),
+            np.asarray(t_final))
+
+
 def run_cases(names, params, roads, *, t1: float, statistic: str, save_dt: float = SAVE_DT,
               keep_series=(), on_method: Callable[[str], None] | None = None) -> dict:
     """Run cases that share shapes with both methods: one batched call per method (adaptive

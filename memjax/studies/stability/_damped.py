@@ -19,36 +19,23 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import equinox as eqx
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from memjax.models import shimmy
 
 from ..internal import Phases, write_json, write_text
-from ..reproduction import RANDOM_CASES, STOP_MARGIN, stack_cases
+from ..reproduction import RANDOM_CASES, run_method
 
 #: The reproduction's random-road cases (Table 5's and "3h", the half load of Fig 13), keyed
 #: as :data:`memjax.models.shimmy.TABLE5` is: Table 5's cases by number, ``"3h"`` by name.
 CASES = {int(k) if k.isdigit() else k: c for k, c in RANDOM_CASES.items()}
 
 
-@eqx.filter_jit
-def _batch(params, roads, ts, t1, method, statistic):
-    def one(p, road):
-        sol = shimmy.simulate_shimmy(p, road, method=method, t1=t1, ts=ts)
-        end = jnp.where(sol.status == 0, sol.t_final, sol.t_final - STOP_MARGIN)
-        window = (jnp.zeros_like(end), end)
-        return (shimmy.indicator_values(sol, p, road, statistic, window), sol.status,
-                sol.t_final)
-
-    return jax.vmap(one)(params, roads)
-
-
 def random_rms(c_p_values, *, cases=(1, 2, 3, 4), seed: int = 0, duration: float = 10.0,
                method: str = "integrated") -> dict:
-    """RMS indicators of Table 5's cases for each ``c_p`` (one vmapped program per call).
+    """RMS indicators of Table 5's cases for each ``c_p`` (one lockstep batch per case, by
+    :func:`memjax.studies.reproduction.run_method`).
 
     **Arguments:**
 
@@ -64,19 +51,15 @@ def random_rms(c_p_values, *, cases=(1, 2, 3, 4), seed: int = 0, duration: float
     window before its stop.
     """
     out = dict(values={}, status={}, t_final={})
-    ts = jnp.linspace(0.0, duration, int(round(duration / 1e-3)) + 1)
     for case in cases:
         c = CASES[case]
         params = [shimmy.ShimmyParams.for_load(c["load"], v=c["v"], c_p=float(cp))
                   for cp in c_p_values]
         road = shimmy.random_road(jax.random.key(seed), c["road_class"], params=params[0],
                                   duration=duration)
-        values, status, t_final = _batch(stack_cases(params),
-                                         stack_cases([road] * len(params)), ts, duration,
-                                         method, "rms")
-        out["values"][case] = {k: np.asarray(v) for k, v in values.items()}
-        out["status"][case] = np.asarray(status)
-        out["t_final"][case] = np.asarray(t_final)
+        values, status, t_final = run_method(params, [road] * len(params), t1=road.duration,
+                                             method=method, statistic="rms")
+        out["values"][case], out["status"][case], out["t_final"][case] = values, status, t_final
     return out
 
 
@@ -97,9 +80,8 @@ def pulse_ptp(c_p: float, *, method: str = "integrated") -> dict:
     out = {}
     params = [shimmy.ShimmyParams.for_load(load, c_p=float(c_p)) for load in shimmy.SPRUNG_MASS]
     roads = [shimmy.pulse_road(p) for p in params]
-    t1 = float(params[0].pulse_duration)
-    ts = jnp.linspace(0.0, t1, int(round(t1 / 1e-3)) + 1)
-    values, status, _ = _batch(stack_cases(params), stack_cases(roads), ts, t1, method, "ptp")
+    values, status, _ = run_method(params, roads, t1=float(params[0].pulse_duration),
+                                   method=method, statistic="ptp")
     for i, load in enumerate(shimmy.SPRUNG_MASS):
         out[load] = {k: float(v[i]) for k, v in values.items()}
         out[load]["status"] = int(status[i])
@@ -147,23 +129,21 @@ def damped_reproduction(c_p: float, *, seed: int = 0, duration: float = 10.0) ->
 
 def random_rms_seeds(c_p: float, seeds=tuple(range(8)), *, cases=tuple(CASES),
                      duration: float = 10.0, method: str = "integrated") -> dict:
-    """RMS indicators at one ``c_p`` over several road seeds (one vmapped program per case).
+    """RMS indicators at one ``c_p`` over several road seeds (one lockstep batch per case).
 
     **Returns:**
 
     ``{"values": {case: {indicator: array over seeds}}, "status": {case: array}}``.
     """
     out = dict(values={}, status={})
-    ts = jnp.linspace(0.0, duration, int(round(duration / 1e-3)) + 1)
     for case in cases:
         c = CASES[case]
         p = shimmy.ShimmyParams.for_load(c["load"], v=c["v"], c_p=float(c_p))
         roads = [shimmy.random_road(jax.random.key(seed), c["road_class"], params=p,
                                     duration=duration) for seed in seeds]
-        values, status, _ = _batch(stack_cases([p] * len(roads)), stack_cases(roads), ts,
-                                   duration, method, "rms")
-        out["values"][case] = {k: np.asarray(v) for k, v in values.items()}
-        out["status"][case] = np.asarray(status)
+        values, status, _ = run_method([p] * len(roads), roads, t1=roads[0].duration,
+                                       method=method, statistic="rms")
+        out["values"][case], out["status"][case] = values, status
     return out
 
 
