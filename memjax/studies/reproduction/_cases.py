@@ -152,15 +152,30 @@ def _run_lockstep(params, roads, ts, t1, method):
     return eqx.tree_at(lambda s: s.ts, sol, jnp.broadcast_to(sol.ts, sol.valid.shape))
 
 
+def _run(params, roads, ts, t1, method):
+    """One method's batch by the path its road type takes (module docstring)."""
+    if isinstance(roads, RandomRoad):
+        return _run_lockstep(params, roads, ts, t1, method)
+    return _run_batch(params, roads, ts, t1, method)
+
+
+def _common_window(*sols):
+    """The window the statistics are taken over: up to the earliest end of the runs, and,
+    if any stopped, :data:`STOP_MARGIN` before it (a stopped run's last step may have crossed
+    the stroke limit, and the samples inside that step are interpolated from it)."""
+    end = sols[0].t_final
+    ok = sols[0].status == 0
+    for sol in sols[1:]:
+        end, ok = jnp.minimum(end, sol.t_final), ok & (sol.status == 0)
+    end = jnp.where(ok, end, end - STOP_MARGIN)
+    return jnp.zeros_like(end), end
+
+
 @eqx.filter_jit
 def _evaluate_batch(sol_i, sol_c, params, roads, statistic):
     def one(si, sc, p, road):
-        end = jnp.minimum(si.t_final, sc.t_final)
-        # A stopped run's last step may have crossed the stroke limit, and the samples inside
-        # that step are interpolated from it: leave out the last STOP_MARGIN before the stop.
-        end = jnp.where((si.status == 0) & (sc.status == 0), end, end - STOP_MARGIN)
-        window = (jnp.zeros_like(end), end)
-        out = {"window_end": end}
+        window = _common_window(si, sc)
+        out = {"window_end": window[1]}
         for method, sol in (("integrated", si), ("classical", sc)):
             out[method] = indicator_values(sol, p, road, statistic, window)
             out[method + "_liftoff"] = liftoff_fraction(sol, p, road, window)
@@ -175,8 +190,7 @@ def _evaluate_batch(sol_i, sol_c, params, roads, statistic):
 @eqx.filter_jit
 def _one_method_statistics(sol, params, roads, statistic):
     def one(s, p, road):
-        end = jnp.where(s.status == 0, s.t_final, s.t_final - STOP_MARGIN)
-        window = (jnp.zeros_like(end), end)
+        window = _common_window(s)
         return indicator_values(s, p, road, statistic, window), s.status, s.t_final
 
     return jax.vmap(one)(sol, params, roads)
@@ -203,10 +217,7 @@ def run_method(params, roads, *, t1: float, method: str, statistic: str,
     system_for(method)  # build (and cache) the system outside any trace
     ts = jnp.linspace(0.0, t1, int(round(t1 / save_dt)) + 1)
     batch_params, batch_roads = stack_cases(params), stack_cases(roads)
-    if isinstance(roads[0], RandomRoad):
-        sol = _run_lockstep(batch_params, batch_roads, ts, t1, method)
-    else:
-        sol = _run_batch(batch_params, batch_roads, ts, t1, method)
+    sol = _run(batch_params, batch_roads, ts, t1, method)
     values, status, t_final = _one_method_statistics(sol, batch_params, batch_roads, statistic)
     return ({k: np.asarray(v) for k, v in values.items()}, np.asarray(status),
             np.asarray(t_final))
@@ -243,11 +254,7 @@ def run_cases(names, params, roads, *, t1: float, statistic: str, save_dt: float
         # On its own device, so that the two methods run side by side (memjax's CPU layout
         # gives one single-threaded XLA device per core).
         p, r, t = jax.device_put((batch_params, batch_roads, ts), device)
-        if isinstance(roads[0], RandomRoad):
-            sol = _run_lockstep(p, r, t, t1, method)
-        else:
-            sol = _run_batch(p, r, t, t1, method)
-        return jax.block_until_ready(sol)
+        return jax.block_until_ready(_run(p, r, t, t1, method))
 
     with ThreadPoolExecutor(max_workers=min(len(METHODS), len(devices))) as pool:
         futures = {m: pool.submit(run, m, devices[i % len(devices)])

@@ -109,8 +109,8 @@ def reproduce(out="reproduce_out", quick: bool = False, progress: bool = True,
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    plan = _plan(quick, seed)
-    stages = _Stages(out / "summary.json", plan.summary)
+    plan, summary = _plan(quick, seed)
+    stages = _Stages(out / "summary.json", summary)
     bar = _tqdm(2 * len(LOADS) + 2 * len(RANDOM_CASES) * len(plan.seeds), progress)
     try:
         bar.set_postfix_str("pulse and random roads (compiling)")
@@ -137,18 +137,17 @@ def reproduce(out="reproduce_out", quick: bool = False, progress: bool = True,
 
 @dataclasses.dataclass(frozen=True)
 class _Plan:
-    """What a run of :func:`reproduce` does: its horizons, its road seeds (Table 5's first,
-    then the seed median's) and the summary it starts from (settings and environment)."""
+    """What a run of :func:`reproduce` does: its horizons and its road seeds (Table 5's
+    first, then the seed median's)."""
 
-    quick: bool
     seed: int
     pulse_t: float
     random_t: float
     seeds: tuple
-    summary: dict
 
 
-def _plan(quick: bool, seed: int) -> _Plan:
+def _plan(quick: bool, seed: int) -> tuple[_Plan, dict]:
+    """The plan and the summary it starts from (settings and environment)."""
     defaults = ShimmyParams()
     pulse_t = QUICK_PULSE_DURATION if quick else float(defaults.pulse_duration)
     random_t = QUICK_RANDOM_DURATION if quick else float(defaults.random_duration)
@@ -167,8 +166,7 @@ def _plan(quick: bool, seed: int) -> _Plan:
         "stages_completed": [], "elapsed_s": {}, "files": [],
     }
     median = () if quick else tuple(x for x in MEDIAN_SEEDS if x != seed)
-    return _Plan(quick=quick, seed=seed, pulse_t=pulse_t, random_t=random_t,
-                 seeds=(seed, *median), summary=summary)
+    return _Plan(seed=seed, pulse_t=pulse_t, random_t=random_t, seeds=(seed, *median)), summary
 
 
 class _Stages:
