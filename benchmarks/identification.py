@@ -23,8 +23,8 @@ import numpy as np
 import memjax
 from memjax.elements import FluidMemInerter
 from memjax.models.rig import measure
+from memjax.paper.reproduction import pulse_cases
 from memjax.studies import identification as idf
-from memjax.studies.reproduction import pulse_cases
 
 
 def _plain(row):

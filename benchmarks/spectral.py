@@ -11,7 +11,7 @@ mem-inerter geometry ``(D, P_h, r_h)``.
 - time domain: :func:`memjax.models.shimmy.ride_objective` (one road seed per condition, one
   lockstep batch of the four runs), its gradient in forward mode (``jax.jacfwd``: three
   parameters, as :func:`memjax.studies.size_meminerter` chooses);
-- exact: :func:`memjax.studies.spectral.spectral_ride_objective` with the same horizon (the
+- exact: :func:`memjax.paper.spectral.spectral_ride_objective` with the same horizon (the
   expectation over roads of the same RMS, of the linearised model), its gradient in reverse
   mode (``jax.grad``).
 
@@ -53,7 +53,7 @@ import numpy as np
 import memjax
 from memjax.elements import FluidMemInerter
 from memjax.models.shimmy import ride_objective, shimmy_batch
-from memjax.studies.spectral import spectral_ride_objective
+from memjax.paper.spectral import spectral_ride_objective
 
 jax.config.update("jax_enable_x64", True)
 

@@ -23,7 +23,7 @@ import jax.numpy as jnp
 
 import memjax
 from memjax.models import shimmy
-from memjax.studies import stability as st
+from memjax.paper import stability as st
 
 
 def main(argv=None) -> int:

@@ -19,7 +19,7 @@ process or a public function, measured in one run of this script, one after the 
 - ``reproduce_wall_s``, ``reproduce_warm_wall_s``: ``memjax reproduce`` as a process, with an
   empty compilation cache and then again with the cache the first run left;
   ``calibrate_wall_s``: ``memjax calibrate --steps 60``; ``reproduce_quick_wall_s``:
-  ``memjax.studies.reproduction.reproduce(quick=True)`` (2 s horizons, one road seed) in a fresh
+  ``memjax.paper.reproduction.reproduce(quick=True)`` (2 s horizons, one road seed) in a fresh
   process with an empty cache, and ``quick_over_full`` its ratio to the full run (the measure
   by which the command's ``--quick`` was removed); ``stability_wall_s``: ``memjax stability``
   (its defaults: 64 × 64 maps and the limit cycle) with an empty cache. ``targets`` holds
@@ -155,7 +155,7 @@ def sweep(quick: bool) -> dict:
 
 QUICK_REPRODUCE = """
 import sys
-from memjax.studies.reproduction import reproduce
+from memjax.paper.reproduction import reproduce
 reproduce(out=sys.argv[1], quick=True, progress=False)
 """
 

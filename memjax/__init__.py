@@ -10,11 +10,14 @@ The layers, each using only the public names of those below it:
 - :mod:`memjax.elements`: mem-inerters, mem-springs, mem-dampers (paper Section 2, 5.1);
 - :mod:`memjax.models`: the paper's Figure 4 system (:mod:`memjax.models.examples`) and the
   9-DOF vehicle shimmy model of Section 6 (:mod:`memjax.models.shimmy`);
-- :mod:`memjax.studies`: sweeps, sensitivities, mem-inerter sizing, the reproduction;
+- :mod:`memjax.studies`: the general study tools: sweeps, sensitivities, mem-inerter sizing,
+  linearisation and modes, random vibration, identification;
+- :mod:`memjax.paper`: the paper's studies of the shimmy model on those tools: the
+  reproduction of Tables 4-5, the stability study, the exact random-road Table 5;
 - :mod:`memjax.cli`: the ``memjax`` command.
 
-``import memjax`` loads the engine and the elements; ``memjax.models`` and ``memjax.studies``
-load on first use (the studies bring xarray, optax and tqdm).
+``import memjax`` loads the engine and the elements; ``memjax.models``, ``memjax.studies`` and
+``memjax.paper`` load on first use (the studies bring xarray, optax and tqdm).
 
 Importing memjax changes global settings of JAX, loudly documented here because they are
 global:
@@ -68,7 +71,7 @@ from .engine import status_messages as status_messages  # noqa: E402
 
 __version__ = "0.3.0"
 
-_LAZY = ("models", "studies", "cli")
+_LAZY = ("models", "studies", "paper", "cli")
 
 
 def __getattr__(name):

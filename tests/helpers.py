@@ -3,6 +3,8 @@
 `import helpers` works from every test folder: the root conftest's folder is on ``sys.path``.
 """
 
+import numpy as np
+
 import memjax
 from memjax.elements import FluidMemInerter
 
@@ -26,3 +28,10 @@ def fluid_system() -> memjax.IntegratedLagrangian:
     return memjax.IntegratedLagrangian(
         lbar, 1, dissipation=dbar,
         constraints={"stroke |x| < w/2": lambda t, s, device: device.stroke_margin(s.x[0])})
+
+
+def sort_eigenvalues(lam):
+    """Eigenvalues in a fixed order (by imaginary part, then real part, each rounded to 1e-8 so
+    that a round-off difference does not reorder them)."""
+    lam = np.asarray(lam)
+    return lam[np.lexsort((np.round(lam.real, 8), np.round(lam.imag, 8)))]

@@ -1,7 +1,7 @@
 """The house: each layer uses the others' public API only, and the docs cite files that exist.
 
 Walks the imports of every module of the package (parsed, not run), of the benchmarks and of the
-notebooks. A module of one layer (engine, elements, models, studies, cli) may import private
+notebooks. A module of one layer (engine, elements, models, studies, paper, cli) may import private
 (underscore-prefixed) modules of its own layer only; the benchmarks and notebooks none.
 """
 
@@ -14,7 +14,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "memjax"
-LAYERS = ("engine", "elements", "models", "studies", "cli")
+LAYERS = ("engine", "elements", "models", "studies", "paper", "cli")
 
 
 def _module_name(path: Path) -> str:
@@ -73,6 +73,34 @@ def test_layers_use_each_others_public_api_only():
         own = _layer(module)
         bad += _violations_of(path.read_text(), module, path.name == "__init__.py", own)
     assert not bad, "\n".join(bad)
+
+
+def _upward_imports_of(source, module, is_package):
+    """Imports of a layer above the importer's own (``LAYERS`` is the order, bottom first)."""
+    own = LAYERS.index(_layer(module))
+    return [f"{module}: imports {target}"
+            for target, _ in _imports(source, module, is_package)
+            if target.startswith("memjax") and LAYERS.index(_layer(target)) > own]
+
+
+def test_no_import_runs_up_the_layers():
+    """The engine knows no element, the general studies know nothing of the paper's studies,
+    and nothing below the command line imports it. The package's face (``memjax/__init__.py``,
+    which re-exports the engine and the elements) is the one exception."""
+    bad = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        if path == PACKAGE / "__init__.py":
+            continue
+        bad += _upward_imports_of(path.read_text(), _module_name(path), path.name == "__init__.py")
+    assert not bad, "\n".join(bad)
+
+
+def test_the_layer_walk_catches_an_upward_import():
+    assert _upward_imports_of("from memjax.paper.stability import NEUTRAL\n",
+                              "memjax.studies.spectral._statespace", False)
+    assert _upward_imports_of("from ..models import shimmy\n", "memjax.engine._system", False)
+    assert not _upward_imports_of("from memjax.studies.stability import linearize\n",
+                                  "memjax.paper.stability._shimmy", False)
 
 
 def _user_violations_of(source, module):
@@ -158,7 +186,7 @@ def _crossings_of(source, module, is_package):
 
 
 def test_private_modules_are_used_by_their_own_package_only():
-    """Within a layer too: a sub-package (``studies.stability``, ``models.shimmy``) reaches the
+    """Within a layer too: a sub-package (``paper.stability``, ``models.shimmy``) reaches the
     helpers of its parent through their public or ``internal`` names, not their private
     modules (``studies._atomic``)."""
     bad = []
@@ -169,9 +197,9 @@ def test_private_modules_are_used_by_their_own_package_only():
 
 def test_the_package_walk_catches_a_crossing():
     assert _crossings_of("from .._atomic import write_json\n",
-                         "memjax.studies.stability._report", False)
+                         "memjax.paper.stability._report", False)
     assert not _crossings_of("from ..internal import write_json\n",
-                             "memjax.studies.stability._report", False)
+                             "memjax.paper.stability._report", False)
     assert not _crossings_of("from ._atomic import write_json\n", "memjax.studies._store", False)
 
 

@@ -12,7 +12,7 @@ def _files(out, names) -> str:
 
 
 def reproduce(args) -> int:
-    from ..studies.reproduction import reproduce as run
+    from ..paper.reproduction import reproduce as run
 
     make_folder(args.out)
     summary = run(out=args.out, progress=not args.no_progress)
@@ -37,7 +37,7 @@ def _range(lo, hi) -> str:
 
 
 def calibrate(args) -> int:
-    from ..studies.reproduction import calibrate as run
+    from ..paper.reproduction import calibrate as run
 
     make_folder(args.out)
     result = run(out=args.out, steps=args.steps, progress=not args.no_progress)

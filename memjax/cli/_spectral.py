@@ -1,17 +1,26 @@
 """``memjax spectral``: transfer functions, PSDs and the exact linear Table 5 of the shimmy model
-on the random road of eq 80 (memjax.studies.spectral)."""
+on the random road of eq 80 (memjax.paper.spectral)."""
 
 from __future__ import annotations
 
 import sys
 
 from ._args import bounded_float, bounded_int, make_folder, planned_folder
+from ._stability import wrote_line
 
 
 def add_parser(subparsers):
     """Add the ``spectral`` subcommand to an ``argparse`` subparsers object."""
-    p = subparsers.add_parser("spectral", help="transfer functions, PSDs and the exact "
-                              "linear Table 5 of the shimmy model")
+    p = subparsers.add_parser(
+        "spectral", help="transfer functions, PSDs and the exact linear Table 5 of the shimmy "
+        "model",
+        description="Linearise the shimmy model (paper Section 6) about straight running, put "
+        "the ISO 8608 road of eq 80 in front of it as an exact shaping filter, and write its "
+        "transfer functions and indicator PSDs at one operating point, Table 5's four cases "
+        "in exact linear form (stationary and over 10 s from rest, from a Lyapunov equation: "
+        "no road samples), and a parallel-damper scan (PNG, Markdown, table5_exact.json); "
+        "optionally a fit of the unstated values to Table 5 and the nonlinear model's Monte "
+        "Carlo RMS beside the exact values. Method and limits: docs/random_vibration.md.")
     p.add_argument("--out", default="spectral_out", type=planned_folder,
                    help="output folder, created if missing (default: %(default)s)")
     p.add_argument("--speed", type=bounded_float(0.0, 150.0, "m/s"), default=20.0,
@@ -26,6 +35,8 @@ def add_parser(subparsers):
     p.add_argument("--monte-carlo", type=bounded_int(0, 64), default=0, metavar="SEEDS",
                    help="also run the nonlinear model on SEEDS road seeds per case, 0-64 "
                    "(default: %(default)s; minutes)")
+    p.add_argument("--no-progress", action="store_true",
+                   help="do not announce the phases on stderr")
     p.set_defaults(func=run)
     return p
 
@@ -50,13 +61,13 @@ def run(args) -> int:
         print(f"memjax spectral: {problem}", file=sys.stderr)
         return 2
     from ..models import shimmy
-    from ..studies.spectral import spectral_report
+    from ..paper.spectral import spectral_report
 
     make_folder(args.out)
 
     params = shimmy.ShimmyParams.for_load(args.load, v=args.speed, c_p=args.c_p)
     rep = spectral_report(args.out, params=params, road_class=args.road_class, fit=args.fit,
-                          monte_carlo_seeds=args.monte_carlo)
+                          monte_carlo_seeds=args.monte_carlo, progress=not args.no_progress)
     for case, row in rep["table5"].items():
         print(f"case {case}: {row['status']}; 10-s BA RMS {row['horizon']['BA']:.4g} m/s² "
               f"(paper {row['paper']['BA']:.4g})")
@@ -64,5 +75,5 @@ def run(args) -> int:
     if args.fit:
         f = rep["fit"]
         print(f"fit to Table 5: {f['values']} (mean log² residual {f['loss']:.4f})")
-    print(f"wrote transfer_functions.png, psd.png, table5_exact.json/.md into {args.out}")
+    print(wrote_line(args.out, rep["files"]))
     return 0

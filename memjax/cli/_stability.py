@@ -63,7 +63,7 @@ def run(args) -> int:
                          f"{args.v_max:g} m/s)")
     make_folder(args.out)
     from ..models import shimmy
-    from ..studies.stability import damped_report, stability_report
+    from ..paper.stability import damped_report, stability_report
 
     base = shimmy.ShimmyParams(reciprocal_caster_torque=args.reciprocal_caster_torque)
     summary = stability_report(args.out, base=base, v_min=args.v_min, v_max=args.v_max,

@@ -1,5 +1,8 @@
-"""Studies on top of the engine and the models: sweeps, sensitivities, mem-inerter sizing and
-the reproduction of the paper (:mod:`memjax.studies.reproduction`).
+"""General studies on top of the engine and the models: sweeps, sensitivities, mem-inerter
+sizing, and in sub-packages linearisation and modes (:mod:`memjax.studies.stability`), random
+vibration (:mod:`memjax.studies.spectral`) and identification
+(:mod:`memjax.studies.identification`). The paper's studies of its shimmy model are built on
+them in :mod:`memjax.paper`.
 
 - :func:`run_sweep` evaluates a member function ``fn(member) -> {name: value}`` over a
   :class:`Grid` (cartesian product) or :class:`Cases` (a list), in fixed-size compiled,

@@ -1,7 +1,7 @@
-"""Helpers that the study packages (:mod:`memjax.studies.reproduction`,
-:mod:`~memjax.studies.stability`, :mod:`~memjax.studies.spectral`, ...) share, in one internal
-namespace (as ``optimistix.internal`` does): atomic output files, progress reporting and the
-choice of differentiation mode, also used by the command line. Not
+"""Helpers that the study packages (:mod:`memjax.studies`, the paper's studies in
+:mod:`memjax.paper`) share, in one internal namespace (as ``optimistix.internal`` does): atomic
+output files, progress reporting and the choice of differentiation mode, also used by the
+command line. Not
 part of the API a user calls; the names may change without notice."""
 
 from ._atomic import atomic_write as atomic_write

@@ -24,7 +24,7 @@ def test_printed_error_ranges_against_the_text():
 
 def test_units_have_one_home():
     from memjax.cli._sweep import output_units
-    from memjax.studies.reproduction._cases import UNITS
+    from memjax.paper.reproduction._cases import UNITS
 
     assert tuple(shimmy.INDICATOR_UNITS) == shimmy.INDICATORS
     assert UNITS["BA"] == "m/s²" and UNITS["BRAA"] == "rad/s²" and UNITS["DTL_L"] == "kN"
@@ -34,15 +34,15 @@ def test_units_have_one_home():
 
 
 def test_setters_are_methods_of_the_parameters():
-    from memjax.studies import stability as st
+    from memjax.paper import stability as st
 
     p = shimmy.ShimmyParams()
     q = p.with_speed(23.5).with_load(800.0).with_trail(0.05)
     assert (float(q.v), float(q.m_b), float(q.e)) == (23.5, 800.0, 0.05)
     assert q.v.dtype == jnp.float64 and float(p.v) != 23.5  # a copy; p is unchanged
-    assert st.with_speed is shimmy.ShimmyParams.with_speed
-    assert st.with_load is shimmy.ShimmyParams.with_load
-    assert st.with_trail is shimmy.ShimmyParams.with_trail
+    # the setters have one home: the study packages do not define their own
+    for name in ("with_speed", "with_load", "with_trail"):
+        assert not hasattr(st, name), name
     # a batch of speeds under vmap, as limit_cycle_amplitudes builds it
     batch = jax.vmap(p.with_speed)(jnp.array([10.0, 20.0]))
     np.testing.assert_array_equal(batch.v, [10.0, 20.0])

@@ -4,6 +4,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import memjax
+from memjax.paper import spectral as shimmy_spectral
 from memjax.studies import spectral
 
 #: The single-DOF oscillator: mass [kg], spring [N/m], damper [N·s/m].
@@ -83,13 +84,13 @@ def quarter_outputs(system):
 def quarter_state_space(speed) -> spectral.StateSpace:
     system = quarter_car()
     zero = jnp.zeros(2)
-    road = spectral.RoadInput(q=zero, rate=zero, speed=jnp.asarray(speed, float))
+    road = shimmy_spectral.RoadInput(q=zero, rate=zero, speed=jnp.asarray(speed, float))
 
     def inject(args, u):
-        return args[0], spectral.RoadInput(q=u[:2], rate=u[2:], speed=args[1].speed)
+        return args[0], shimmy_spectral.RoadInput(q=u[:2], rate=u[2:], speed=args[1].speed)
 
     return spectral.state_space(system, (QUARTER, road), inject=inject,
-                                input_names=spectral.ROAD_INPUTS,
+                                input_names=shimmy_spectral.ROAD_INPUTS,
                                 outputs=quarter_outputs(system), output_names=QUARTER_OUTPUTS,
                                 drop=())
 

@@ -139,7 +139,7 @@ def test_geometry_intervals_cover_the_truth():
 def test_learned_element_reproduces_table4_pulse_indicators(table):
     # The spline learned at 1 % noise in place of the Table 1 device: every indicator of
     # Table 4 (both methods, all three loads) within 1 % of the true device's.
-    from memjax.studies.reproduction import pulse_cases
+    from memjax.paper.reproduction import pulse_cases
 
     learned = table[("law: fluid", 0.01)]["learned"]
     assert isinstance(learned, SplineMemInerter)

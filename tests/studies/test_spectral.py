@@ -17,6 +17,7 @@ from spectral_systems import (
 )
 
 from memjax.models import shimmy
+from memjax.paper import spectral as shimmy_spectral
 from memjax.studies import spectral
 
 
@@ -220,14 +221,14 @@ def test_road_filter_variance_and_psd():
     its one-sided PSD per Hz at f ≫ f0 is the ISO 8608 target G_q(n0)(n/n0)⁻²/v."""
     speed, gq = 20.0, shimmy.road_class_gq("B")
     for independent in (True, False):
-        road = spectral.iso8608_filter(speed, gq, independent=independent)
+        road = shimmy_spectral.iso8608_filter(speed, gq, independent=independent)
         cov = spectral.stationary_covariance(road)
         np.testing.assert_allclose(cov.output[0, 0], shimmy.stationary_variance(gq, 0.1, 0.011),
                                    rtol=1e-12)
         np.testing.assert_allclose(cov.output[0, 1], cov.output[0, 0] if not independent
                                    else 0.0, atol=1e-20)
     f = np.array([5.0, 20.0])  # Hz; f0 = n00 v = 0.22 Hz
-    road = spectral.iso8608_filter(speed, gq)
+    road = shimmy_spectral.iso8608_filter(speed, gq)
     # One-sided per Hz: 2 · 2π · (two-sided per rad/s, white W/(2π) with W = 1).
     psd = np.asarray(spectral.output_psd(road, 2 * np.pi * f, 1 / (2 * np.pi)))[:, 0] * 4 * np.pi
     target = np.asarray(shimmy.iso8608_psd(f / speed, "B")) / speed
@@ -318,7 +319,7 @@ def test_bad_input_psd_shape():
 @pytest.mark.bad_input
 def test_bad_series_names():
     with pytest.raises(ValueError, match="shaping outputs"):
-        spectral.series(sdof_state_space(), spectral.iso8608_filter(20.0, 64e-6))
+        spectral.series(sdof_state_space(), shimmy_spectral.iso8608_filter(20.0, 64e-6))
 
 
 # -- against memjax's own time simulation (slow tier) ------------------------------------------
@@ -344,7 +345,7 @@ def test_quarter_car_monte_carlo_agrees_and_error_shrinks():
     import memjax
 
     speed, duration, seeds = 20.0, 5.0, 256
-    ss = spectral.series(quarter_state_space(speed), spectral.iso8608_filter(speed, 64e-6))
+    ss = spectral.series(quarter_state_space(speed), shimmy_spectral.iso8608_filter(speed, 64e-6))
     exact = np.asarray(jnp.diagonal(spectral.horizon_covariance(ss, 1.0, duration).output))
     roads = [shimmy.random_road(jax.random.key(s), "B", speed=speed, duration=duration)
              for s in range(seeds)]
@@ -394,4 +395,4 @@ def test_quarter_car_monte_carlo_agrees_and_error_shrinks():
 ])
 def test_bad_spectral_objective(kwargs, needle):
     with pytest.raises(ValueError, match=needle):
-        spectral.spectral_ride_objective(**kwargs)
+        shimmy_spectral.spectral_ride_objective(**kwargs)

@@ -87,7 +87,7 @@ def series(system: StateSpace, shaping: StateSpace) -> StateSpace:
     With the shaping filter ``ż_f = A_f z_f + B_f w``, ``u = C_f z_f + D_f w`` the combined
     state is ``(z, z_f)``: ``A = [[A_s, B_s C_f], [0, A_f]]``, ``B = [[B_s D_f], [B_f]]``,
     ``C = [C_s, D_s C_f]``, ``D = D_s D_f``. Used to give a white-noise input the spectrum of
-    a road (:func:`~memjax.studies.spectral.iso8608_filter`).
+    a road (:func:`~memjax.paper.spectral.iso8608_filter`).
 
     **Arguments:**
 

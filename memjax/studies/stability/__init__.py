@@ -1,32 +1,17 @@
-"""Stability of memjax systems: linearisation about an equilibrium, modal analysis, and for
-the shimmy model (paper Section 6.2) the least-damped modes over speed and load, the critical
-(Hopf) speed with its gradient, and the limit cycle above it.
+"""Stability of memjax systems: linearisation about an equilibrium and modal analysis.
 
 - :func:`linearize` / :func:`find_equilibrium` / :class:`Linearization`: ``A = ∂f/∂z`` of the
   first-order vector field in the physical state ``(x, v, aux)`` by ``jax.jacfwd``, with the
   structurally zero eigenvalues (coordinates without restoring force) removable and explained.
 - :func:`modal_analysis` / :class:`Modes` / :func:`mode_table`: eigenvalues, frequencies,
-  damping ratios, mode shapes labelled by the coordinates.
-- :func:`shimmy_linearization`, :func:`shimmy_modes`, :func:`steering_abscissa`,
-  :func:`stability_map`: the shimmy model about straight running (:class:`StraightRoad`).
-- :func:`critical_speed` (optimistix bisection, implicit gradient),
-  :func:`critical_speed_brackets`.
-- :func:`straight_running`, :func:`growth_and_frequency`, :func:`limit_cycle_amplitudes`.
-- :func:`fit_parallel_damper`, :func:`damped_reproduction`, :func:`damped_report`: the
-  parallel-damper variant (``ShimmyParams.c_p``) fitted to Table 5, and Tables 4-5 with it.
-- :func:`stability_report`: everything of ``memjax stability`` as files.
+  damping ratios, mode shapes labelled by the coordinates; :func:`family_abscissa`, the
+  spectral abscissa of a family of modes.
+
+The shimmy model's stability study (paper Section 6.2: least-damped modes over speed and load,
+the critical speed, limit cycles, the parallel-damper variant) is built on these in
+:mod:`memjax.paper.stability`.
 """
 
-from ._critical import critical_speed as critical_speed
-from ._critical import critical_speed_brackets as critical_speed_brackets
-from ._damped import damped_report as damped_report
-from ._damped import damped_reproduction as damped_reproduction
-from ._damped import fit_parallel_damper as fit_parallel_damper
-from ._damped import random_rms as random_rms
-from ._damped import random_rms_seeds as random_rms_seeds
-from ._limit_cycle import growth_and_frequency as growth_and_frequency
-from ._limit_cycle import limit_cycle_amplitudes as limit_cycle_amplitudes
-from ._limit_cycle import straight_running as straight_running
 from ._linearize import Linearization as Linearization
 from ._linearize import find_equilibrium as find_equilibrium
 from ._linearize import linearize as linearize
@@ -37,17 +22,3 @@ from ._modal import modal_analysis as modal_analysis
 from ._modal import mode_table as mode_table
 from ._modal import table_csv as table_csv
 from ._modal import table_markdown as table_markdown
-from ._report import modal_tables as modal_tables
-from ._report import stability_report as stability_report
-from ._report import with_trail as with_trail
-from ._shimmy import NEUTRAL as NEUTRAL
-from ._shimmy import SHIMMY_LABELS as SHIMMY_LABELS
-from ._shimmy import STEERING as STEERING
-from ._shimmy import StabilityMap as StabilityMap
-from ._shimmy import StraightRoad as StraightRoad
-from ._shimmy import shimmy_linearization as shimmy_linearization
-from ._shimmy import shimmy_modes as shimmy_modes
-from ._shimmy import stability_map as stability_map
-from ._shimmy import steering_abscissa as steering_abscissa
-from ._shimmy import with_load as with_load
-from ._shimmy import with_speed as with_speed

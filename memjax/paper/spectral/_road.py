@@ -16,8 +16,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from memjax.models import shimmy
-
-from ._statespace import StateSpace
+from memjax.studies.spectral import StateSpace
 
 #: The road inputs of the shimmy model: heights and their rates under the left and right wheel.
 ROAD_INPUTS = ("q_L", "q_R", "dq_L/dt", "dq_R/dt")

@@ -10,11 +10,11 @@ import optimistix as optx
 
 from memjax.models import shimmy
 
-from ._shimmy import stability_map, steering_abscissa, with_load, with_speed
+from ._shimmy import stability_map, steering_abscissa
 
 
 def _growth(speed, params):
-    return steering_abscissa(with_speed(params, speed))
+    return steering_abscissa(params.with_speed(speed))
 
 
 @eqx.filter_jit
@@ -58,7 +58,8 @@ def critical_speed_brackets(params: shimmy.ShimmyParams, speeds) -> list[tuple[f
     increasing speed, ``"regain"`` where it becomes stable again.
     """
     speeds = np.asarray(speeds, float)
-    m = stability_map(params, speeds, jnp.asarray([params.m_b]), setter=with_load)
+    m = stability_map(params, speeds, jnp.asarray([params.m_b]),
+                      setter=shimmy.ShimmyParams.with_load)
     g = np.asarray(m.steering_abscissa)[:, 0]
     out = []
     for i in range(len(speeds) - 1):

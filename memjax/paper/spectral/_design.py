@@ -20,8 +20,8 @@ import numpy as np
 
 from memjax.elements import FluidMemInerter
 from memjax.models import shimmy
+from memjax.studies.spectral import horizon_gramians
 
-from ._lyapunov import horizon_gramians
 from ._shimmy import shimmy_initial_state, shimmy_rms, shimmy_road_state_space, stroke_rms
 
 #: Condition names :func:`spectral_ride_objective` understands.

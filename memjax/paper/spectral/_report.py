@@ -6,21 +6,24 @@ from __future__ import annotations
 
 import os
 import time
+from pathlib import Path
 
 import numpy as np
 
 from memjax.models import shimmy
+from memjax.studies.internal import Phases, atomic_write, write_json, write_text
+from memjax.studies.spectral import frequency_response, output_psd
 
-from ..internal import write_json, write_text
-from ._response import frequency_response, output_psd
 from ._shimmy import shimmy_road_state_space, shimmy_state_space
 from ._table5 import exact_table5, fit_table5, gap_split, parallel_damper_scan
 
 #: Outputs drawn in the transfer-function and PSD plots.
 PLOTTED = ("BA", "SWS_L", "DTL_L", "BRAA")
-#: Units of the indicators (Tables 4-5).
-UNITS = {"BA": "m/s²", "SWS_L": "m", "SWS_R": "m", "DTL_L": "kN", "DTL_R": "kN",
-         "theta1": "rad", "theta2": "rad", "theta3": "rad", "BRAA": "rad/s²"}
+UNITS = shimmy.INDICATOR_UNITS
+
+
+def _save(fig, path) -> None:
+    atomic_write(Path(path), lambda tmp: fig.savefig(tmp, format="png", dpi=110))
 
 
 def _plots(out, params, road_class, freq):
@@ -41,7 +44,7 @@ def _plots(out, params, road_class, freq):
     ax_mag.legend(fontsize=8)
     ax_mag.set_title(f"Linearised shimmy model from the left road height, v = "
                      f"{float(params.v):g} m/s, m_b = {float(params.m_b):g} kg")
-    fig.savefig(os.path.join(out, "transfer_functions.png"), dpi=110)
+    _save(fig, os.path.join(out, "transfer_functions.png"))
 
     road = shimmy_road_state_space(params, road_class)
     # One-sided PSD per Hz of unit white noise through the filter: 4π × two-sided per rad/s.
@@ -55,7 +58,7 @@ def _plots(out, params, road_class, freq):
     ax.set_ylabel("one-sided PSD")
     ax.set_title(f"Indicator PSDs on an ISO 8608 class {road_class} road (eq 80)")
     ax.legend(fontsize=8)
-    fig.savefig(os.path.join(out, "psd.png"), dpi=110)
+    _save(fig, os.path.join(out, "psd.png"))
 
 
 def table5_markdown(table: dict, monte_carlo: dict | None = None) -> str:
@@ -80,9 +83,9 @@ def table5_markdown(table: dict, monte_carlo: dict | None = None) -> str:
 def spectral_report(out, *, params: shimmy.ShimmyParams | None = None, road_class="B",
                     c_p_values=(0.0, 1000.0, 2000.0, 4000.0, 6000.0, 8000.0),
                     fit: bool = False, monte_carlo_seeds: int = 0,
-                    max_frequency: float = 50.0) -> dict:
+                    max_frequency: float = 50.0, progress: bool = False) -> dict:
     """Write ``transfer_functions.png``, ``psd.png``, ``table5_exact.json``/``.md`` (and with
-    `fit` the fit of :func:`fit_table5` into the same JSON) into `out`.
+    `fit` the fit of :func:`fit_table5` into the same JSON) into `out`, each atomically.
 
     **Arguments:**
 
@@ -92,34 +95,40 @@ def spectral_report(out, *, params: shimmy.ShimmyParams | None = None, road_clas
     - `c_p_values`: parallel dampers [N·s/m] of the scan.
     - `fit`: also fit the unstated values to Table 5 (a few minutes of compilation).
     - `monte_carlo_seeds`: if > 0, also run the nonlinear model (integrated method) on that
-      many road seeds per case (:func:`memjax.studies.stability.random_rms_seeds`) and put
+      many road seeds per case (:func:`memjax.paper.stability.random_rms_seeds`) and put
       its RMS (``√`` of the mean over seeds of each run's mean square, the estimator of the
       same expectation) and :func:`gap_split` beside the exact values.
     - `max_frequency`: upper end of the plots [Hz].
+    - `progress`: announce each phase and its duration on stderr (``Phases``).
 
     **Returns:**
 
-    What the JSON holds.
+    What the JSON holds; its ``files`` lists every file written, in the order written.
     """
     os.makedirs(out, exist_ok=True)
     params = shimmy.ShimmyParams(v=20.0) if params is None else params
     freq = np.logspace(-1, np.log10(max_frequency), 400)
-    _plots(out, params, road_class, freq)
-    table = exact_table5()
     values = np.asarray(c_p_values, float)
-    parallel_damper_scan(values)  # compile
-    start = time.perf_counter()
-    scan = parallel_damper_scan(values + 1e-3)
-    per_value_ms = 1e3 * (time.perf_counter() - start) / len(values)
+    phases = Phases("memjax spectral", 3 + (monte_carlo_seeds > 0) + bool(fit), progress)
+    with phases("transfer functions and PSDs"):
+        _plots(out, params, road_class, freq)
+    with phases("exact Table 5 (4 cases)"):
+        table = exact_table5()
+    with phases(f"parallel-damper scan ({len(values)} values x 4 cases)"):
+        parallel_damper_scan(values)  # compile
+        start = time.perf_counter()
+        scan = parallel_damper_scan(values + 1e-3)
+        per_value_ms = 1e3 * (time.perf_counter() - start) / len(values)
     report = dict(table5=table, c_p_scan=dict(
         c_p=values.tolist(), ms_per_value_all_cases=per_value_ms,
         rms={str(c): {k: v[:, j].tolist() for j, k in enumerate(shimmy.INDICATORS)}
              for c, v in scan.items()}))
     monte_carlo = None
     if monte_carlo_seeds > 0:
-        from memjax.studies.stability import random_rms_seeds
+        from memjax.paper.stability import random_rms_seeds
 
-        mc = random_rms_seeds(0.0, tuple(range(monte_carlo_seeds)), cases=tuple(table))
+        with phases(f"Monte Carlo, nonlinear model ({monte_carlo_seeds} seeds x 4 cases)"):
+            mc = random_rms_seeds(0.0, tuple(range(monte_carlo_seeds)), cases=tuple(table))
         monte_carlo = {c: {k: float(np.sqrt(np.mean(np.asarray(v) ** 2)))
                            for k, v in mc["values"][c].items()} for c in table}
         report["monte_carlo"] = dict(
@@ -128,7 +137,10 @@ def spectral_report(out, *, params: shimmy.ShimmyParams | None = None, road_clas
                            for c in table})
         report["gap_split"] = gap_split(table, monte_carlo)
     if fit:
-        report["fit"] = fit_table5()
-    write_json(os.path.join(out, "table5_exact.json"), report)
+        with phases("fit of the unstated values to Table 5"):
+            report["fit"] = fit_table5()
+    report["files"] = ["transfer_functions.png", "psd.png", "table5_exact.md",
+                       "table5_exact.json"]
     write_text(os.path.join(out, "table5_exact.md"), table5_markdown(table, monte_carlo))
+    write_json(os.path.join(out, "table5_exact.json"), report)
     return report

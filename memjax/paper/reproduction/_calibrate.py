@@ -58,7 +58,7 @@ from ...models.shimmy import (
     pulse_road,
     system_for,
 )
-from ..internal import Phases, write_json, write_text
+from ...studies.internal import Phases, write_json, write_text
 from ._cases import LABELS, LOADS, UNITS, pulse_cases, stack_cases
 
 #: Adam learning rate on the unconstrained variables.
@@ -151,7 +151,7 @@ def make_loss(loads=LOADS, *, duration: float = 5.0, steps: int = FIT_STEPS):
 
 
 def _tqdm(total, enabled):
-    from ..internal import tqdm
+    from ...studies.internal import tqdm
 
     return tqdm(total=total, unit="step", desc="memjax calibrate", disable=not enabled)
 

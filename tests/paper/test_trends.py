@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from memjax.models.shimmy import INDICATORS, TABLE5
-from memjax.studies.reproduction import pulse_cases, random_cases_by_seed
+from memjax.paper.reproduction import pulse_cases, random_cases_by_seed
 
 pytestmark = pytest.mark.slow
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from memjax.cli._stability import stability_sentence, wrote_line
-from memjax.studies import stability as st
-from memjax.studies.stability._damped import case_label
+from memjax.paper.stability._damped import case_label
+from memjax.studies import stability
 
 
 def _modes():
@@ -19,31 +19,31 @@ def _modes():
     nat = jnp.abs(lam) / (2 * np.pi)
     shapes = jnp.array([[1.0, 1.0, 0.0], [0.1, 0.1, 1.0]], complex)
     shares = jnp.array([[0.99, 0.99, 0.0], [0.01, 0.01, 1.0]])
-    return st.Modes(eigenvalues=lam, natural_frequency=nat,
+    return stability.Modes(eigenvalues=lam, natural_frequency=nat,
                     damped_frequency=jnp.abs(lam.imag) / (2 * np.pi),
                     damping_ratio=-lam.real / jnp.abs(lam), shapes=shapes, shares=shares)
 
 
 def test_real_mode_has_no_natural_frequency():
-    rows = st.mode_table(_modes(), ("a", "b"))
+    rows = stability.mode_table(_modes(), ("a", "b"))
     osc, real = rows
     assert osc["kind"] == "oscillatory" and real["kind"] == "real"
     # |λ|/2π of the pair, by hand: √(0.25 + 36π²)/2π
     np.testing.assert_allclose(osc["natural_frequency_hz"],
                                np.sqrt(0.25 + 36 * np.pi**2) / (2 * np.pi), rtol=1e-12)
     assert real["natural_frequency_hz"] is None and real["eigenvalue_real"] == -40.0
-    md = st.table_markdown(rows).splitlines()
+    md = stability.table_markdown(rows).splitlines()
     real_line = next(line for line in md if line.startswith("| b "))
     assert real_line.split(" | ")[1] == "—"
-    assert st.table_markdown(rows).rstrip().endswith(
+    assert stability.table_markdown(rows).rstrip().endswith(
         "so the mode has no natural frequency; its rate is eigenvalue_real [1/s].")
-    table = list(csv.DictReader(io.StringIO(st.table_csv(rows))))
+    table = list(csv.DictReader(io.StringIO(stability.table_csv(rows))))
     assert table[1]["natural_frequency_hz"] == "" and float(table[0]["natural_frequency_hz"]) > 3
 
 
 def test_table_without_real_modes_has_no_note():
-    rows = st.mode_table(_modes(), ("a", "b"))[:1]
-    assert "—" not in st.table_markdown(rows)
+    rows = stability.mode_table(_modes(), ("a", "b"))[:1]
+    assert "—" not in stability.table_markdown(rows)
 
 
 def test_stability_sentence():

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ...models.shimmy import INDICATORS, TABLE5
-from ..internal import atomic_write
+from ...studies.internal import atomic_write
 from ._cases import LABELS, METHODS, RANDOM_CASES, UNITS, CaseResult
 
 
@@ -193,7 +193,7 @@ def _case_json(r: CaseResult) -> dict:
 def _tqdm(total, enabled):
     """The runs' bar, without a rate or an estimate of the end: the runs complete in a few
     blocks (a method's batch at a time), each mostly compilation, so no rate would be honest."""
-    from ..internal import tqdm
+    from ...studies.internal import tqdm
 
     return tqdm(total=total, unit="run", desc="memjax reproduce", disable=not enabled,
                 bar_format="{desc}: {n_fmt}/{total_fmt} runs |{bar}| {elapsed}{postfix}")

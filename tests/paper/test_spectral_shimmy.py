@@ -13,8 +13,9 @@ import scipy.linalg as sl
 
 from memjax.elements import FluidMemInerter
 from memjax.models import shimmy
+from memjax.paper import spectral as shimmy_spectral
+from memjax.paper import stability as st
 from memjax.studies import size_meminerter, spectral
-from memjax.studies import stability as st
 
 pytestmark = pytest.mark.slow
 
@@ -24,12 +25,12 @@ def test_shimmy_state_space_structure_and_methods():
     k_t/m_w-type terms only through q (not its rate), DTL has D = k_t/1000 [kN/m]; both methods
     give the same matrices (the ½ Ḃ ẋ term has no linear part at rest)."""
     p = shimmy.ShimmyParams(v=20.0)
-    ss = spectral.shimmy_state_space(p)
+    ss = shimmy_spectral.shimmy_state_space(p)
     np.testing.assert_allclose(ss.A, st.shimmy_linearization(p).matrix, rtol=1e-12, atol=1e-9)
     assert np.all(np.asarray(ss.B[:, 2:]) == 0) and np.all(np.asarray(ss.D[:, 2:]) == 0)
     dtl = ss.output_names.index("DTL_L")
     np.testing.assert_allclose(ss.D[dtl, 0], float(p.k_t) / 1000.0, rtol=1e-12)
-    classical = spectral.shimmy_state_space(p, "classical")
+    classical = shimmy_spectral.shimmy_state_space(p, "classical")
     for m in ("A", "B", "C", "D"):
         np.testing.assert_allclose(getattr(classical, m), getattr(ss, m), rtol=1e-10,
                                    atol=1e-9)
@@ -37,18 +38,18 @@ def test_shimmy_state_space_structure_and_methods():
 
 def test_shimmy_stationary_against_scipy_and_status():
     p = shimmy.ShimmyParams(v=20.0)
-    ss = spectral.shimmy_road_state_space(p, "B")
+    ss = shimmy_spectral.shimmy_road_state_space(p, "B")
     cov = spectral.stationary_covariance(ss)
     ref = sl.solve_continuous_lyapunov(np.asarray(ss.A), -np.asarray(ss.B @ ss.B.T))
     np.testing.assert_allclose(cov.state, ref, rtol=1e-7, atol=1e-9 * np.max(np.abs(ref)))
-    above = spectral.shimmy_rms(shimmy.ShimmyParams.for_load("full", v=30.0), "B")
+    above = shimmy_spectral.shimmy_rms(shimmy.ShimmyParams.for_load("full", v=30.0), "B")
     assert int(above.status) == spectral.SpectralStatus.UNSTABLE
     assert np.all(np.isnan(above.rms))
 
 
 SPEEDS = jnp.array([10.0, 20.0, 10.0, 20.0])
 CLASSES = jnp.array([0, 0, 1, 1])
-OBJECTIVE = spectral.spectral_ride_objective({"load": 0.5, "speed": SPEEDS,
+OBJECTIVE = shimmy_spectral.spectral_ride_objective({"load": 0.5, "speed": SPEEDS,
                                               "road_class": CLASSES}, jnp.full(4, 0.25),
                                              horizon=2.0)
 

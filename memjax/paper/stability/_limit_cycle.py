@@ -10,7 +10,7 @@ import numpy as np
 
 from memjax.models import shimmy
 
-from ._shimmy import StraightRoad, with_speed
+from ._shimmy import StraightRoad
 
 
 def straight_running(params: shimmy.ShimmyParams, *, t1: float, theta0=1e-3,
@@ -107,7 +107,7 @@ def limit_cycle_amplitudes(params: shimmy.ShimmyParams, speeds, *, t1: float = 4
     arrays.
     """
     speeds = np.asarray(speeds, float)
-    batch = jax.vmap(lambda v: with_speed(params, v))(jnp.asarray(speeds))
+    batch = jax.vmap(params.with_speed)(jnp.asarray(speeds))
     theta0 = jnp.broadcast_to(jnp.asarray(theta0, float), speeds.shape)
     ts, theta, status = _straight_batch(batch, t1, theta0, save_dt, method)
     ts, theta = np.asarray(ts)[0], np.asarray(theta)

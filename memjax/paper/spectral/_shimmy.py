@@ -1,6 +1,6 @@
 """The shimmy model (paper Section 6) in state-space form, on the random road of eq 80.
 
-The linearisation is about straight running (:func:`memjax.studies.stability.shimmy_linearization`:
+The linearisation is about straight running (:func:`memjax.paper.stability.shimmy_linearization`:
 the zero state, every mem-inerter at its equilibrium stroke 0, so its inertance is frozen at
 ``B(0)``), with the two damper-node positions removed (structural zeros; no indicator reads
 them). The inputs are the road heights and their rates under both front wheels
@@ -22,11 +22,16 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from memjax.models import shimmy
-from memjax.studies.stability import NEUTRAL
+from memjax.paper.stability import NEUTRAL
+from memjax.studies.spectral import (
+    StateSpace,
+    horizon_covariance,
+    series,
+    state_space,
+    stationary_covariance,
+)
 
-from ._response import horizon_covariance, stationary_covariance
 from ._road import ROAD_INPUTS, road_filter_for
-from ._statespace import StateSpace, series, state_space
 
 
 class RoadInput(shimmy.AbstractRoad):
@@ -115,7 +120,7 @@ def shimmy_road_state_space(params: shimmy.ShimmyParams, road_class="B", *, gq=N
                             method: str = "integrated",
                             outputs: str = "indicators") -> StateSpace:
     """:func:`shimmy_state_space` driven through the road filter of eq 80
-    (:func:`~memjax.studies.spectral.road_filter_for`): unit white noise in, `outputs` out."""
+    (:func:`~memjax.paper.spectral.road_filter_for`): unit white noise in, `outputs` out."""
     return series(shimmy_state_space(params, method, outputs=outputs),
                   road_filter_for(params, road_class, gq))
 

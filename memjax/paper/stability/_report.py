@@ -10,26 +10,20 @@ from pathlib import Path
 import numpy as np
 
 from memjax.models import shimmy
+from memjax.studies.internal import Phases, atomic_write, write_json, write_text
+from memjax.studies.stability import mode_table, table_csv, table_markdown
 
-from ..internal import Phases, atomic_write, write_json, write_text
 from ._critical import critical_speed, critical_speed_brackets
 from ._limit_cycle import limit_cycle_amplitudes
-from ._modal import mode_table, table_csv, table_markdown
 from ._shimmy import (
     SHIMMY_LABELS,
     STEERING,
     shimmy_modes,
     stability_map,
     steering_abscissa,
-    with_speed,
 )
 
 METHODS = ("integrated", "classical")
-
-
-#: ``with_trail(params, e)``: :meth:`ShimmyParams.with_trail` (pneumatic trail [m], the
-#: second axis of the speed × trail map).
-with_trail = shimmy.ShimmyParams.with_trail
 
 
 def modal_tables(base: shimmy.ShimmyParams | None = None, loads=tuple(shimmy.SPRUNG_MASS),
@@ -81,7 +75,7 @@ def plot_root_locus(params, speeds, path: str) -> None:
     ax = fig.add_subplot()
     pts = []
     for v in speeds:
-        modes = shimmy_modes(with_speed(params, v))
+        modes = shimmy_modes(params.with_speed(v))
         lam = np.asarray(modes.eigenvalues)
         steer = np.asarray(modes.shares)[list(STEERING)].sum(0) > 0.5
         keep = steer & (lam.imag > 0) & (lam.imag < 2 * np.pi * 20)
@@ -172,7 +166,7 @@ def stability_report(out: str, *, base: shimmy.ShimmyParams | None = None,
     full = base.with_load(shimmy.SPRUNG_MASS["full"])
     with phases(f"stability map, speed x trail ({n_speeds} x {n_values})"):
         trails = np.linspace(0.02, 0.12, n_values)
-        mt = stability_map(full, speeds, trails, setter=with_trail)
+        mt = stability_map(full, speeds, trails, setter=shimmy.ShimmyParams.with_trail)
         plot_map(mt, "pneumatic trail e [mm]", 1e3, path("stability_map_trail.png"),
                  "speed × trail, full load (black: critical speed)")
     with phases("root locus (60 speeds)"):
@@ -187,7 +181,7 @@ def stability_report(out: str, *, base: shimmy.ShimmyParams | None = None,
                 crossings.append(dict(kind=kind, speed=float(critical_speed(p, lo, hi))))
             summary["critical_speeds"][load] = crossings
             summary["stable_at_v_min"][load] = bool(
-                steering_abscissa(with_speed(p, v_min)) < 0)
+                steering_abscissa(p.with_speed(v_min)) < 0)
             column = int(np.argmin(np.abs(loads - mass)))
             summary["least_damped"][load] = dict(
                 max_steering_abscissa=float(np.max(m.steering_abscissa[:, column])),

@@ -26,9 +26,13 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from memjax.models import shimmy
-
-from ._linearize import Linearization, linearize
-from ._modal import Modes, family_abscissa, modal_analysis
+from memjax.studies.stability import (
+    Linearization,
+    Modes,
+    family_abscissa,
+    linearize,
+    modal_analysis,
+)
 
 #: Readable names of the shimmy model's coordinates (for mode labels).
 SHIMMY_LABELS = {"theta1": "shimmy left wheel", "theta2": "shimmy right wheel",
@@ -61,13 +65,6 @@ class StraightRoad(shimmy.AbstractRoad):
     @property
     def duration(self) -> float:
         return float("inf")
-
-
-#: ``with_speed(params, v)``: :meth:`ShimmyParams.with_speed` as a function of the parameters
-#: (the setter form :func:`stability_map` takes; the same function object on every call).
-with_speed = shimmy.ShimmyParams.with_speed
-#: ``with_load(params, m_b)``: :meth:`ShimmyParams.with_load` (sprung mass [kg]).
-with_load = shimmy.ShimmyParams.with_load
 
 
 @eqx.filter_jit
@@ -140,12 +137,13 @@ def _summary(params, threshold=0.5):
 @eqx.filter_jit
 def _map(params, speeds, values, setter):
     def one(v, value):
-        return _summary(with_speed(setter(params, value), v))
+        return _summary(setter(params, value).with_speed(v))
 
     return jax.vmap(jax.vmap(one, in_axes=(None, 0)), in_axes=(0, None))(speeds, values)
 
 
-def stability_map(params: shimmy.ShimmyParams, speeds, values, setter=with_load) -> StabilityMap:
+def stability_map(params: shimmy.ShimmyParams, speeds, values,
+                  setter=shimmy.ShimmyParams.with_load) -> StabilityMap:
     """Least-damped modes over ``speeds × values``, one compiled, doubly vmapped program.
 
     **Arguments:**
@@ -153,8 +151,9 @@ def stability_map(params: shimmy.ShimmyParams, speeds, values, setter=with_load)
     - `params`: base parameters.
     - `speeds`: speeds [m/s], shape ``(S,)``.
     - `values`: values of the second parameter, shape ``(P,)``.
-    - `setter`: ``setter(params, value) -> params`` (default :func:`with_load`: sprung mass
-      in kg). Pass the same function object each call so that the program is reused.
+    - `setter`: ``setter(params, value) -> params`` (default
+      :meth:`~memjax.models.shimmy.ShimmyParams.with_load`: sprung mass in kg). Pass the same
+      function object each call so that the program is reused.
 
     **Returns:**
 

@@ -33,7 +33,7 @@ import jax
 import numpy as np
 
 from ...models.shimmy import INDICATORS, TABLE4, TABLE5, ShimmyParams, printed_error_range
-from ..internal import write_json, write_text
+from ...studies.internal import write_json, write_text
 from ._cases import (
     LABELS,
     LOADS,

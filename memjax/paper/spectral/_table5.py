@@ -32,8 +32,8 @@ import numpy as np
 import scipy.optimize
 
 from memjax.models import shimmy
+from memjax.studies.spectral import STATUS_MESSAGES, horizon_covariance, stationary_covariance
 
-from ._response import STATUS_MESSAGES, horizon_covariance, stationary_covariance
 from ._shimmy import shimmy_initial_state, shimmy_road_state_space
 
 #: The unstated values :func:`fit_table5` adjusts, with their starting values: parallel damper

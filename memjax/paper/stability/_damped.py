@@ -23,8 +23,8 @@ import jax
 import numpy as np
 
 from memjax.models import shimmy
+from memjax.studies.internal import Phases, write_json, write_text
 
-from ..internal import Phases, write_json, write_text
 from ..reproduction import RANDOM_CASES, run_method
 
 #: The reproduction's random-road cases (Table 5's and "3h", the half load of Fig 13), keyed
@@ -35,7 +35,7 @@ CASES = {int(k) if k.isdigit() else k: c for k, c in RANDOM_CASES.items()}
 def random_rms(c_p_values, *, cases=(1, 2, 3, 4), seed: int = 0, duration: float = 10.0,
                method: str = "integrated") -> dict:
     """RMS indicators of Table 5's cases for each ``c_p`` (one lockstep batch per case, by
-    :func:`memjax.studies.reproduction.run_method`).
+    :func:`memjax.paper.reproduction.run_method`).
 
     **Arguments:**
 

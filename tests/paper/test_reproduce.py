@@ -17,10 +17,9 @@ import numpy as np
 import pytest
 
 from memjax.models.shimmy import INDICATORS, STROKE_CONSTRAINTS, TABLE4
-from memjax.studies.internal import write_json, write_text
-from memjax.studies.reproduction import CaseResult
-from memjax.studies.reproduction._calibrate import to_physical, to_unconstrained
-from memjax.studies.reproduction._report import (
+from memjax.paper.reproduction import CaseResult
+from memjax.paper.reproduction._calibrate import to_physical, to_unconstrained
+from memjax.paper.reproduction._report import (
     _csv,
     _error_range,
     _load_label,
@@ -28,6 +27,7 @@ from memjax.studies.reproduction._report import (
     _status_note,
     stopped_cases,
 )
+from memjax.studies.internal import write_json, write_text
 
 
 def fake_case(name="none", status_i=0, t_final=5.0):
@@ -115,7 +115,7 @@ def test_reproduction_outputs_mark_stopped_cases_consistently(tmp_path, monkeypa
                "paper_table4_error_range": [0.0607, 0.2454],
                "paper_table5_error_range": [0.0517, 0.1723], "table4_stopped": listed,
                "table5_stopped": {}, "elapsed_s": {"total": 1.0}, "files": []}
-    monkeypatch.setattr("memjax.studies.reproduction.reproduce", lambda **kw: summary)
+    monkeypatch.setattr("memjax.paper.reproduction.reproduce", lambda **kw: summary)
     args = type("Args", (), {"out": tmp_path, "no_progress": True})()
     assert _commands.reproduce(args) == 0
     printed = capsys.readouterr().out
@@ -140,7 +140,7 @@ def test_calibration_parameterisation_bounds_and_inverse():
 @pytest.mark.slow
 def test_quick_reproduce_writes_everything(tmp_path):
     """``reproduce(quick=True)`` end to end (about 2 min: four programs to compile)."""
-    from memjax.studies.reproduction import reproduce
+    from memjax.paper.reproduction import reproduce
 
     summary = reproduce(out=tmp_path, quick=True, progress=False)
     names = {"table4.csv", "table4.md", "table5.csv", "table5.md", "summary.json",
@@ -165,7 +165,7 @@ def test_calibration_gradient_matches_finite_difference():
     1e-5 asserted."""
     import jax
 
-    from memjax.studies.reproduction._calibrate import make_loss
+    from memjax.paper.reproduction._calibrate import make_loss
 
     loss = make_loss(("none",))
     value_and_grad = jax.jit(jax.value_and_grad(loss, has_aux=True))
@@ -199,7 +199,7 @@ def test_calibration_ptp_lockstep_matches_vmap_of_simulate():
         pulse_road,
         simulate_shimmy,
     )
-    from memjax.studies.reproduction._calibrate import _ptp_batch, with_fitted
+    from memjax.paper.reproduction._calibrate import _ptp_batch, with_fitted
 
     duration, steps = 1.0, 500
     base = jax.tree.map(lambda *a: jnp.stack(a),
@@ -231,7 +231,7 @@ def test_random_cases_by_seed_match_one_seed_at_a_time():
     """Several road seeds in one lockstep batch give the results of one batch per seed
     (``random_cases``): the members are independent, so equal to rounding (1e-9 relative
     asserted on every value and error; 1 s runs, two cases, two seeds)."""
-    from memjax.studies.reproduction import random_cases, random_cases_by_seed
+    from memjax.paper.reproduction import random_cases, random_cases_by_seed
 
     cases, seeds = ("1", "2"), (0, 3)
     together = random_cases_by_seed(seeds, cases, duration=1.0, keep_series=[(3, "2")])
@@ -265,7 +265,7 @@ def test_run_method_random_road_matches_vmap_of_simulate():
         random_road,
         simulate_shimmy,
     )
-    from memjax.studies.reproduction import STOP_MARGIN, run_method, stack_cases
+    from memjax.paper.reproduction import STOP_MARGIN, run_method, stack_cases
 
     params = [ShimmyParams.for_load("full", v=30.0, c_p=c) for c in (0.0, 4000.0)]
     road = random_road(jax.random.key(0), "B", params=params[0], duration=1.0)
