@@ -31,7 +31,12 @@ the Taylor series of ``e^{Ah} − I``. Then ``k`` exact doublings ``M₀(2t) = M
 second matrix ``Q₀`` (the ``z₀ z₀ᵀ`` of a deterministic start) rides along the same doublings.
 Only forward exponentials appear, and the doublings need neither stability nor invertibility of
 ``A``: the finite-horizon covariance exists for unstable and marginal systems too. It is
-differentiable by JAX as it is (polynomials and products; no iteration).
+differentiable in both modes (polynomials and products; no iteration). The doublings carry their
+own tangent rule, the derivative of each doubling, ``dM(2t) = dM + Φ dY Φᵀ + dΦ Y Φᵀ +
+Φ Y dΦᵀ`` and ``dΦ(2t) = dΦ Φ + Φ dΦ`` (``Y`` the bracket above), with the tangent the left
+factor of every product and the stored factors (``Φᵀ − I``, ``Y Φᵀ``) on the right: the
+transpose JAX derives from it for reverse mode is again products with stored factors on the
+right, and it stores ``Φᵀ − I`` and one matrix per moment at each doubling.
 """
 
 from __future__ import annotations
@@ -41,6 +46,7 @@ import functools
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.custom_derivatives import SymbolicZero
 from jaxtyping import Array, Float
 
 from memjax.engine.internal import is_concrete
@@ -184,11 +190,71 @@ def _moments(a, q, h, order=TAYLOR_ORDER):
     return h * m0, h * h * m1
 
 
-def _spread(e, x):
-    """``Φ X Φᵀ`` for ``Φ = I + E`` and a symmetric ``X``, without forming ``Φ`` (module
-    docstring)."""
-    ex = e @ x
-    return x + ex + ex.T + ex @ e.T
+def _double(e, x, span):
+    """One doubling (module docstring) of ``e = Φ − I`` and the stacked moments
+    ``x = (M₁, M₀[, M₀⁽⁰⁾])`` at ``t = span``: ``(e(2t), x(2t), Y, E Y)`` with ``Y = (M₁ + t M₀,
+    M₀[, M₀⁽⁰⁾])``, so that ``x(2t) = x + Φ Y Φᵀ`` (formed without ``Φ``:
+    ``Φ Y Φᵀ = Y + E Y + (E Y)ᵀ + E Y Eᵀ``)."""
+    y = (x[0] + span * x[1],) + x[1:]
+    ey = tuple(e @ yk for yk in y)
+    x = tuple(xk + (yk + eyk + eyk.T + eyk @ e.T) for xk, yk, eyk in zip(x, y, ey))
+    return 2.0 * e + e @ e, x, y, ey
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(3,))
+def _doublings(e, x, h, doublings):
+    """``(e(T), x(T))`` from ``(e(h), x(h))`` by `doublings` doublings (:func:`_double`)."""
+    def double(carry, _):
+        e, x, span = carry
+        e, x, _, _ = _double(e, x, span)
+        return (e, x, 2.0 * span), None
+
+    (e, x, _), _ = jax.lax.scan(double, (e, x, h), None, length=doublings)
+    return e, x
+
+
+def _doublings_jvp(doublings, primals, tangents):
+    """Tangent of :func:`_doublings`: the derivative of each doubling,
+    ``dx(2t) = dx + Φ dY Φᵀ + dE R + (dE R)ᵀ`` with ``R = Y Φᵀ``, ``dE(2t) = dE Φ + Φ dE`` (and
+    ``dY`` with ``dt · M₀`` where `h` has a tangent), for symmetric ``x`` and ``dx``. Written with
+    the tangent as the left factor of every product, against the stored ``Eᵀ`` and ``R``: that
+    way the transpose JAX derives for reverse mode is again products with stored factors on the
+    right, and symmetric tangents let ``Φ dY = dY + (dY Eᵀ)ᵀ`` stand for the product with ``Φ``
+    on the left."""
+    e, x, h = primals
+    de, dx, dh = tangents
+    with_h = not isinstance(dh, SymbolicZero)
+    n, slots = e.shape[-1], len(x)
+    de = jnp.zeros_like(e) if isinstance(de, SymbolicZero) else de
+    dx = jnp.stack([jnp.zeros_like(xk) if isinstance(dk, SymbolicZero) else dk
+                    for xk, dk in zip(x, dx)])
+
+    def double(carry, _):
+        e, x, span = carry
+        e2, x2, y, ey = _double(e, x, span)
+        r = jnp.concatenate([yk + eyk.T for yk, eyk in zip(y, ey)], axis=1)  # (R_k) side by side
+        return (e2, x2, 2.0 * span), (e.T, r) + ((x[1],) if with_h else ())
+
+    (e_t, x_t, _), stored = jax.lax.scan(double, (e, x, h), None, length=doublings)
+    spans = h * 2.0 ** jnp.arange(doublings)
+
+    def tangent(carry, level):
+        de, dx, dspan = carry if with_h else (*carry, None)
+        et, r, *m0 = level[:-1]
+        span = level[-1]
+        shift = span * dx[1] + (dspan * m0[0] if with_h else 0.0)
+        dy = dx.at[0].add(shift)
+        dz = dy + jnp.swapaxes(jnp.einsum("kij,jl->kil", dy, et), -1, -2)  # Φ dY
+        der = jnp.swapaxes((de @ r).reshape(n, slots, n), 0, 1)  # dE R_k
+        dx = dx + dz + jnp.einsum("kij,jl->kil", dz, et) + der + jnp.swapaxes(der, -1, -2)
+        de = 2.0 * de + jnp.einsum("ij,lj->il", de, et) + jnp.einsum("ji,jl->il", et, de)
+        return ((de, dx, 2.0 * dspan) if with_h else (de, dx)), None
+
+    carry, _ = jax.lax.scan(tangent, (de, dx, dh) if with_h else (de, dx), stored + (spans,))
+    return (e_t, x_t), (carry[0], tuple(carry[1]))
+
+
+_doublings.defjvp(_doublings_jvp, symbolic_zeros=True)
 
 
 def _horizon(a, q, t, doublings, q0=None):
@@ -197,18 +263,11 @@ def _horizon(a, q, t, doublings, q0=None):
     h = t / 2.0**doublings
     step = _taylor_expm1(a * h)
     m0, m1 = _moments(a, q, h)
-    n0 = _moments(a, q0, h)[0] if q0 is not None else None
-
-    def double(carry, _):
-        e, m0, m1, n0, span = carry
-        m1 = m1 + _spread(e, m1 + span * m0)
-        m0 = m0 + _spread(e, m0)
-        n0 = None if n0 is None else n0 + _spread(e, n0)
-        return (2.0 * e + e @ e, m0, m1, n0, 2.0 * span), None
-
-    (step, m0, m1, n0, _), _ = jax.lax.scan(double, (step, m0, m1, n0, h), None,
-                                            length=doublings)
-    return m0, t * m0 - m1, jnp.eye(a.shape[-1], dtype=a.dtype) + step, n0
+    x = (m1, m0) if q0 is None else (m1, m0, _moments(a, q0, h)[0])
+    step, x = _doublings(step, x, h, doublings)
+    m1, m0 = x[0], x[1]
+    return (m0, t * m0 - m1, jnp.eye(a.shape[-1], dtype=a.dtype) + step,
+            x[2] if q0 is not None else None)
 
 
 def horizon_gramians(a: Float[Array, "... n n"], q: Float[Array, "... n n"], horizon, *,
