@@ -78,3 +78,21 @@ def test_spectral_sizing_improves_and_reports():
     print(f"\nspectral sizing: J {start:.6f} -> {result.objective:.6f} at step {result.step}, "
           f"b0 {float(FluidMemInerter().b0):.1f} -> {float(result.device.b0):.1f} kg/m")
     assert result.objective < 0.9 * start
+
+
+def test_spectral_objective_against_shimmy_rms_per_condition():
+    """Conditions that differ only in G_q share one Gramian pass and are scaled by their G_q
+    ratio (here not powers of two): each condition's RMS and stroke against the separate
+    horizon_covariance path of shimmy_rms and stroke_rms, one condition at a time."""
+    speeds, gqs, weights = [10.0, 10.0, 20.0], [1.0e-5, 3.7e-5, 2.2e-5], [0.2, 0.5, 0.3]
+    objective = shimmy_spectral.spectral_ride_objective(
+        {"load": 0.5, "speed": jnp.array(speeds), "gq": jnp.array(gqs)}, jnp.array(weights),
+        horizon=10.0)
+    j, stroke = objective(FluidMemInerter())
+    base = shimmy.ShimmyParams().with_load(780.0)
+    rms = [float(shimmy_spectral.shimmy_rms(base.with_speed(v), gq=g, horizon=10.0).rms[0])
+           for v, g in zip(speeds, gqs)]
+    strokes = [float(jnp.max(shimmy_spectral.stroke_rms(base.with_speed(v), gq=g)))
+               for v, g in zip(speeds, gqs)]
+    np.testing.assert_allclose(float(j), np.dot(weights, rms), rtol=1e-11)
+    np.testing.assert_allclose(float(stroke), 3.0 * max(strokes), rtol=1e-11)

@@ -7,6 +7,11 @@ time-domain runs' start (default 10 s, what ``ride_objective`` estimates from ro
 or stationary. No road seeds: the expectation over roads is exact. The second value is a
 stroke bound for the sizing's stroke constraint, ``peak_factor · σ_stroke(T)``, the largest
 RMS mem-inerter stroke at the horizon times a Gaussian peak factor.
+
+Conditions that differ only in the road's roughness share one linearisation and one Gramian
+pass: the road of eq 80 enters the state space only through its input matrix ``B ∝ √G_q``, so
+the noise part of every second moment is proportional to ``G_q`` (``Q = B Bᵀ``), and the part
+from the initial shimmy does not depend on it.
 """
 
 from __future__ import annotations
@@ -112,6 +117,12 @@ def spectral_ride_objective(
     base = shimmy.ShimmyParams() if base is None else base
     k = shimmy.INDICATORS.index(indicator)
     stroke_horizon = 10.0 if horizon is None else horizon
+    # One Gramian pass per (m_b, speed), at the first condition's G_q; the others scale by
+    # their G_q ratio (module docstring).
+    _, first, inverse = np.unique(np.stack([np.asarray(m_b), np.asarray(speed)], axis=1),
+                                  axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    ratio = gq / gq[first][inverse]
 
     @eqx.filter_jit
     def _evaluate(device):
@@ -129,11 +140,16 @@ def spectral_ride_objective(
             gram, s, _, gram0 = horizon_gramians(ss.A, ss.B @ ss.B.T, t,
                                                  q0=jnp.outer(z0, z0))
             c = ss.C
-            ms = c[k] @ (s + gram0) @ c[k] / t
-            strokes = jnp.sqrt(jnp.diagonal(c[-2:] @ gram @ c[-2:].T))
-            return jnp.sqrt(ms), jnp.zeros((), jnp.int32), jnp.max(strokes)
+            strokes = jnp.diagonal(c[-2:] @ gram @ c[-2:].T)
+            return c[k] @ s @ c[k] / t, c[k] @ gram0 @ c[k] / t, strokes
 
-        values, status, strokes = jax.vmap(one)(m_b, speed, gq)
+        if horizon is None:
+            values, status, strokes = jax.vmap(one)(m_b, speed, gq)
+        else:
+            noise, start, stroke_var = jax.vmap(one)(m_b[first], speed[first], gq[first])
+            values = jnp.sqrt(ratio * noise[inverse] + start[inverse])
+            strokes = jnp.max(jnp.sqrt(ratio[:, None] * stroke_var[inverse]), axis=1)
+            status = jnp.zeros(values.shape, jnp.int32)
         j = jnp.where(jnp.all(status == 0), jnp.sum(jnp.asarray(weights) * values), jnp.inf)
         return j, peak_factor * jnp.max(strokes)
 
