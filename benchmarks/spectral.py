@@ -27,8 +27,9 @@ Three modes, both sides in each, in this one process:
   designs of the four-condition lockstep batch is one lockstep batch of 4 × 64 runs.
 
 Measured for each: compilation (first call minus a compiled call), then the best of several
-compiled calls (``jax.block_until_ready``); the ratios are of the best times per design point,
-in one run.
+compiled calls (``jax.block_until_ready``): 3 of a time-domain evaluation (0.1-2 s each), 200 of
+an exact one (about a millisecond each, whose best of a few is at the mercy of one busy moment
+of the machine). The ratios are of the best times per design point, in one run.
 
 ``seed_scatter`` measures the sampling error of one time-domain evaluation (its coefficient of
 variation over disjoint seed sets). ``equal_precision`` is derived from the measured figures, not
@@ -176,9 +177,9 @@ def main(argv=None) -> int:
     parser.add_argument("--seed-sets", type=int, default=64,
                         help="seed sets of the sampling-error estimate (0: skip it)")
     parser.add_argument("--repeats-time", type=int, default=3)
-    parser.add_argument("--repeats-exact", type=int, default=30)
+    parser.add_argument("--repeats-exact", type=int, default=200)
     parser.add_argument("--repeats-batched-time", type=int, default=2)
-    parser.add_argument("--repeats-batched-exact", type=int, default=10)
+    parser.add_argument("--repeats-batched-exact", type=int, default=30)
     parser.add_argument("--out", default=os.path.join(os.path.dirname(__file__),
                                                       "spectral.json"))
     args = parser.parse_args(argv)
