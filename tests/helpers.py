@@ -3,6 +3,10 @@
 `import helpers` works from every test folder: the root conftest's folder is on ``sys.path``.
 """
 
+import contextlib
+import logging
+
+import jax
 import numpy as np
 
 import memjax
@@ -35,3 +39,20 @@ def sort_eigenvalues(lam):
     that a round-off difference does not reorder them)."""
     lam = np.asarray(lam)
     return lam[np.lexsort((np.round(lam.real, 8), np.round(lam.imag, 8)))]
+
+
+@contextlib.contextmanager
+def compilations():
+    """``with compilations() as compiled: ...``: the messages of the XLA compilations that JAX
+    logs inside the block (``jax.log_compiles``), as a list."""
+    compiled = []
+    handler = logging.Handler()
+    handler.emit = lambda record: compiled.append(record.getMessage())
+    logger = logging.getLogger("jax")
+    logger.addHandler(handler)
+    try:
+        with jax.log_compiles():
+            yield compiled
+    finally:
+        logger.removeHandler(handler)
+    compiled[:] = [m for m in compiled if "Compiling" in m]

@@ -5,14 +5,13 @@ finite differences of eigenvalues and of the critical speed, and time simulation
 nonlinear model.
 """
 
-import logging
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import sort_eigenvalues
+from helpers import compilations, sort_eigenvalues
 
 from memjax.models import shimmy
 from memjax.paper import stability as st
@@ -88,22 +87,26 @@ def test_stability_map_compiles_once():
     speeds, loads = jnp.linspace(5, 60, 8), jnp.linspace(600, 960, 4)
     m = st.stability_map(params, speeds, loads)
     assert m.steering_abscissa.shape == (8, 4)
-    records = []
-    handler = logging.Handler()
-    handler.emit = records.append
-    logger = logging.getLogger("jax")
-    logger.addHandler(handler)
     speeds2, loads2 = jax.block_until_ready((speeds + 1.0, loads - 10.0))
-    try:
-        with jax.log_compiles():
-            m2 = st.stability_map(params, speeds2, loads2)
-            jax.block_until_ready(m2)
-    finally:
-        logger.removeHandler(handler)
-    assert not [r for r in records if "Compiling" in r.getMessage()]
+    with compilations() as compiled:
+        jax.block_until_ready(st.stability_map(params, speeds2, loads2))
+    assert not compiled
     # the unladen vehicle is stable, the fully laden one is not above about 14 m/s
     a = np.asarray(m.steering_abscissa)
     assert np.all(a[:, 0] < 0) and np.any(a[:, -1] > 0)
+
+
+def test_critical_speed_compiles_once_for_every_bracket():
+    """A bracket given as Python floats (as the report and the notebook give it) is not a
+    static argument: a second bracket reuses the compiled bisection, and both find the same
+    crossing (the full-load loss of stability near 14 m/s, bracketed by the speed grid)."""
+    params = shimmy.ShimmyParams.for_load("full")
+    first = float(st.critical_speed(params, 13.0, 15.0))
+    with compilations() as compiled:
+        second = float(st.critical_speed(params, 13.5, 14.5))
+    assert not compiled
+    assert 13.5 < first < 14.5
+    np.testing.assert_allclose(second, first, rtol=0, atol=1e-10)
 
 
 @pytest.mark.slow

@@ -17,7 +17,6 @@ def _growth(speed, params):
     return steering_abscissa(params.with_speed(speed))
 
 
-@eqx.filter_jit
 def critical_speed(params: shimmy.ShimmyParams, lower, upper, *, rtol: float = 1e-13,
                    atol: float = 1e-11, max_steps: int = 200):
     """The speed ``v_c`` in ``[lower, upper]`` at which the largest real part of the steering
@@ -39,7 +38,14 @@ def critical_speed(params: shimmy.ShimmyParams, lower, upper, *, rtol: float = 1
 
     ``v_c`` [m/s]; NaN if the bracket holds no sign change (under ``vmap``: per member).
     """
-    lower, upper = jnp.asarray(lower, float), jnp.asarray(upper, float)
+    # The bracket as arrays before the compiled call: a Python float would be a static
+    # argument of the compiled program, compiled anew for every bracket.
+    return _critical_speed(params, jnp.asarray(lower, float), jnp.asarray(upper, float), rtol,
+                           atol, max_steps)
+
+
+@eqx.filter_jit
+def _critical_speed(params, lower, upper, rtol, atol, max_steps):
     sol = optx.root_find(_growth, optx.Bisection(rtol=rtol, atol=atol), 0.5 * (lower + upper),
                          params, options=dict(lower=lower, upper=upper),
                          max_steps=max_steps, throw=False)
