@@ -96,3 +96,22 @@ def test_spectral_objective_against_shimmy_rms_per_condition():
                for v, g in zip(speeds, gqs)]
     np.testing.assert_allclose(float(j), np.dot(weights, rms), rtol=1e-11)
     np.testing.assert_allclose(float(stroke), 3.0 * max(strokes), rtol=1e-11)
+
+
+def test_spectral_objective_default_doublings_and_guard():
+    """The default doublings (18 for 10 s: ‖Ã‖₁ ≤ SERIES_NORM = 1000 /s) give the value and the
+    gradient of 24 doublings to round-off; too few doublings for the design stop the call with an
+    error instead of a value (Table 1's balanced ‖Ã‖₁ ≈ 448 /s needs 17 for 10 s)."""
+    conditions = {"load": 0.5, "speed": SPEEDS, "road_class": CLASSES}
+    device = FluidMemInerter()
+    fine = shimmy_spectral.spectral_ride_objective(conditions, horizon=10.0, doublings=24)
+    default = shimmy_spectral.spectral_ride_objective(conditions, horizon=10.0)
+    for a, b in zip(default(device), fine(device)):
+        np.testing.assert_allclose(a, b, rtol=1e-13)
+    grads = [jax.grad(lambda d, f=f: f(d)[0])(device) for f in (default, fine)]
+    for name in ("D", "P_h", "r_h"):
+        np.testing.assert_allclose(getattr(grads[0], name), getattr(grads[1], name),
+                                   rtol=1e-11)
+    few = shimmy_spectral.spectral_ride_objective(conditions, horizon=10.0, doublings=16)
+    with pytest.raises(Exception, match="leaves the series' range of 16 doublings"):
+        jax.block_until_ready(few(device))

@@ -129,6 +129,42 @@ def test_horizon_gramians_second_matrix_against_quadrature():
             np.testing.assert_allclose(x, y, rtol=1e-13, atol=1e-15 * np.max(np.abs(y)))
 
 
+def test_balance_scaling_is_exact_and_shrinks_the_norm():
+    """A = D M D⁻¹ with M well scaled and D = diag(2^(0, 12, −9, 20, 3)) (states in very
+    different units): the balancing is powers of two, brings ‖Ã‖₁ within a factor 2 of ‖M‖₁ (from
+    ~10⁶ times it), and the Gramians in balanced coordinates equal the unbalanced ones and
+    quadrature, with Φ = e^{AT}."""
+    m, q_m = _stable(5, 7)
+    d = 2.0 ** np.array([0, 12, -9, 20, 3])
+    a, q = d[:, None] * m / d[None, :], d[:, None] * q_m * d[None, :]
+    scale = np.asarray(spectral.balance_scaling(a))
+    assert np.all(np.log2(scale) == np.round(np.log2(scale)))
+    balanced = a * scale[None, :] / scale[:, None]
+    assert np.max(np.abs(balanced).sum(0)) < 2 * np.max(np.abs(m).sum(0))
+    assert np.max(np.abs(a).sum(0)) > 1e5 * np.max(np.abs(m).sum(0))
+    t = 2.0
+    g_ref = d[:, None] * si.quad_vec(lambda s: sl.expm(m * s) @ q_m @ sl.expm(m.T * s), 0, t,
+                                     epsabs=0, epsrel=1e-13)[0] * d[None, :]
+    k = spectral.horizon_doublings(a, t)
+    g, s, phi = spectral.horizon_gramians(a, q, t, doublings=k)
+    g_off, s_off, phi_off = spectral.horizon_gramians(a, q, t, doublings=40, balance=False)
+    np.testing.assert_allclose(g, g_ref, rtol=1e-10, atol=1e-12 * np.abs(g_ref).max())
+    np.testing.assert_allclose(g, g_off, rtol=1e-10, atol=1e-12 * np.abs(g_ref).max())
+    np.testing.assert_allclose(s, s_off, rtol=1e-10, atol=1e-12 * np.abs(s_off).max())
+    np.testing.assert_allclose(phi, sl.expm(a * t), rtol=1e-10, atol=1e-12 * np.abs(phi).max())
+    assert k < spectral.horizon_doublings(a, t, balance=False) - 15
+
+
+def test_horizon_doublings_by_hand():
+    """A = diag(−1, −100) has no off-diagonal entries to balance: ‖A‖₁ T/2^k ≤ 0.05 for T = 1
+    first at k = 11 (100/2048 = 0.049; 100/1024 = 0.098)."""
+    a = np.diag([-1.0, -100.0])
+    assert spectral.horizon_doublings(a, 1.0) == 11
+    assert float(spectral.series_norm(a, 1.0, 11)) == pytest.approx(100 / 2048, rel=1e-15)
+    assert float(spectral.series_norm(a, 1.0, 10)) > spectral.SERIES_BOUND
+    assert spectral.horizon_doublings(np.zeros((2, 2)), 1.0) == 0
+
+
 def test_horizon_tends_to_stationary():
     """For a stable A, G(T) → P as T → ∞ (here e^{−T} below round-off)."""
     a, q = _stable(4, 2)
@@ -392,6 +428,7 @@ def test_quarter_car_monte_carlo_agrees_and_error_shrinks():
     (dict(conditions={"speed": [10.0, 20.0]}, weights=[1.0]), "weights must have shape"),
     (dict(conditions={"speed": 20.0}, horizon=-1.0), "horizon must be None"),
     (dict(conditions={"speed": 20.0}, indicator="BX"), "indicator must be one of"),
+    (dict(conditions={"speed": 20.0}, doublings=-1), "doublings must be None or an integer"),
 ])
 def test_bad_spectral_objective(kwargs, needle):
     with pytest.raises(ValueError, match=needle):

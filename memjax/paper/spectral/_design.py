@@ -25,12 +25,19 @@ import numpy as np
 
 from memjax.elements import FluidMemInerter
 from memjax.models import shimmy
-from memjax.studies.spectral import horizon_gramians
+from memjax.studies.spectral import SERIES_BOUND, horizon_gramians, series_norm
 
 from ._shimmy import shimmy_initial_state, shimmy_rms, shimmy_road_state_space, stroke_rms
 
 #: Condition names :func:`spectral_ride_objective` understands.
 CONDITIONS = ("load", "m_b", "speed", "road_class", "gq")
+#: The ``‖Ã‖₁`` [1/s] (balanced state matrix) that :func:`spectral_ride_objective`'s default
+#: doublings cover: about twice the shimmy model's 448 /s at Table 1's geometry (any load and
+#: speed), above the 635 /s of the worst feasible corner of the sizing box of
+#: ``tests/paper/test_spectral_shimmy.py``. Narrow fluid channels raise it (3443 /s at an
+#: infeasible corner of that box); each doubling of it costs one doubling, about 3 % of an
+#: evaluation.
+SERIES_NORM = 1000.0
 #: Default Gaussian peak factor of the stroke bound: 3σ, exceeded at a given instant with
 #: probability 0.27 %. A rule of thumb, not a peak statistic over the run (overridable).
 PEAK_FACTOR = 3.0
@@ -78,6 +85,7 @@ def spectral_ride_objective(
     base: shimmy.ShimmyParams | None = None,
     indicator: str = "BA",
     peak_factor: float = PEAK_FACTOR,
+    doublings: int | None = None,
 ) -> Callable[..., tuple[jax.Array, jax.Array]]:
     """The objective ``device -> (J, stroke bound)`` on the exact RMS (module docstring).
 
@@ -94,6 +102,12 @@ def spectral_ride_objective(
     - `indicator`: which of :data:`memjax.models.shimmy.INDICATORS` (default ``"BA"``).
     - `peak_factor`: of the stroke bound (:data:`PEAK_FACTOR`); the stroke's RMS is taken at
       `horizon` (10 s if `horizon` is ``None``).
+    - `doublings`: of :func:`~memjax.studies.spectral.horizon_gramians` (with a horizon).
+      Default: enough for ``‖Ã‖₁ ≤`` :data:`SERIES_NORM` (18 for 10 s). A design whose first
+      interval leaves the series' range (:data:`~memjax.studies.spectral.SERIES_BOUND`) stops
+      the call with an error, rather than returning a less accurate value;
+      :func:`~memjax.studies.spectral.horizon_doublings` of its state space says how many it
+      needs.
 
     **Returns:**
 
@@ -123,6 +137,10 @@ def spectral_ride_objective(
                                   axis=0, return_index=True, return_inverse=True)
     inverse = inverse.reshape(-1)
     ratio = gq / gq[first][inverse]
+    if horizon is not None and doublings is None:
+        doublings = max(0, int(np.ceil(np.log2(SERIES_NORM * horizon / SERIES_BOUND))))
+    elif horizon is not None and not (isinstance(doublings, int) and doublings >= 0):
+        raise ValueError(f"doublings must be None or an integer >= 0 (got {doublings!r})")
 
     @eqx.filter_jit
     def _evaluate(device):
@@ -137,8 +155,13 @@ def spectral_ride_objective(
             ss = shimmy_road_state_space(p, gq=g, outputs="all")
             t = jnp.asarray(horizon, float)
             z0 = shimmy_initial_state(p, ss)
-            gram, s, _, gram0 = horizon_gramians(ss.A, ss.B @ ss.B.T, t,
-                                                 q0=jnp.outer(z0, z0))
+            a = eqx.error_if(
+                ss.A, series_norm(ss.A, t, doublings) > SERIES_BOUND,
+                f"spectral_ride_objective: this design leaves the series' range of "
+                f"{doublings} doublings (series_norm > {SERIES_BOUND}); pass more doublings "
+                f"(horizon_doublings of its state space says how many)")
+            gram, s, _, gram0 = horizon_gramians(a, ss.B @ ss.B.T, t,
+                                                 q0=jnp.outer(z0, z0), doublings=doublings)
             c = ss.C
             strokes = jnp.diagonal(c[-2:] @ gram @ c[-2:].T)
             return c[k] @ s @ c[k] / t, c[k] @ gram0 @ c[k] / t, strokes

@@ -5,7 +5,9 @@
   connection with a shaping filter.
 - :func:`frequency_response`, :func:`output_psd`: ``H(iω)`` and output PSDs on a grid.
 - :func:`solve_lyapunov`, :func:`horizon_gramians`: the Lyapunov equation by a direct method
-  with an implicit derivative, and the covariance over a finite horizon from rest.
+  with an implicit derivative, and the covariance over a finite horizon from rest;
+  :func:`horizon_doublings`, :func:`series_norm`, :func:`balance_scaling`: how many doublings
+  it needs, in the balanced coordinates it works in.
 - :func:`stationary_covariance`, :func:`horizon_covariance`, :class:`Covariance`,
   :class:`SpectralStatus`: exact second moments, with a status where no stationary response
   exists.
@@ -14,8 +16,12 @@ The shimmy model on the ISO 8608 road of eq 80 (its shaping filter, the exact Ta
 spectral sizing objective) is built on these in :mod:`memjax.paper.spectral`.
 """
 
+from ._lyapunov import SERIES_BOUND as SERIES_BOUND
+from ._lyapunov import balance_scaling as balance_scaling
+from ._lyapunov import horizon_doublings as horizon_doublings
 from ._lyapunov import horizon_gramians as horizon_gramians
 from ._lyapunov import lyapunov_residual as lyapunov_residual
+from ._lyapunov import series_norm as series_norm
 from ._lyapunov import solve_lyapunov as solve_lyapunov
 from ._response import STATUS_MESSAGES as STATUS_MESSAGES
 from ._response import Covariance as Covariance

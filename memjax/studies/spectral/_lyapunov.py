@@ -29,6 +29,9 @@ terms of a symmetric ``Q`` stay symmetric, so each is one matrix product), and `
 the Taylor series of ``e^{Ah} − I``. Then ``k`` exact doublings ``M₀(2t) = M₀ + Φ M₀ Φᵀ``,
 ``M₁(2t) = M₁ + Φ (M₁ + t M₀) Φᵀ``, ``Φ = e^{At}``, ``Φ(2t) = Φ²``, carry them to ``T``. A
 second matrix ``Q₀`` (the ``z₀ z₀ᵀ`` of a deterministic start) rides along the same doublings.
+All of it runs in balanced coordinates ``z̃ = D⁻¹ z`` (:func:`balance_scaling`, ``D`` diagonal
+powers of two, so the similarity is exact): for states of different units, ``‖D⁻¹ A D‖`` is
+orders of magnitude below ``‖A‖``, and the first interval may be that much longer.
 Only forward exponentials appear, and the doublings need neither stability nor invertibility of
 ``A``: the finite-horizon covariance exists for unstable and marginal systems too. It is
 differentiable in both modes (polynomials and products; no iteration). The doublings carry their
@@ -257,21 +260,95 @@ def _doublings_jvp(doublings, primals, tangents):
 _doublings.defjvp(_doublings_jvp, symbolic_zeros=True)
 
 
-def _horizon(a, q, t, doublings, q0=None):
+#: Sweeps of :func:`balance_scaling`.
+BALANCE_SWEEPS = 4
+#: Bound on ``‖Ã h‖₁`` of the first interval under which its order-:data:`TAYLOR_ORDER`
+#: series are accurate to round-off (:func:`horizon_gramians`).
+SERIES_BOUND = 0.05
+
+
+def balance_scaling(a: Float[Array, "... n n"], *, sweeps: int = BALANCE_SWEEPS
+                    ) -> Float[Array, "... n"]:
+    """Powers of two ``d`` such that ``Ã = D⁻¹ A D``, ``D = diag(d)``, has rows and columns of
+    like size, and so a far smaller norm where the states have different units (the shimmy
+    model's: 3.8·10⁴ /s before, 4.5·10² /s after). Damped simultaneous equilibration (every
+    ``d_i`` moves by the power of two nearest ``(r_i / c_i)^{1/4}``, ``r_i`` and ``c_i`` the
+    1-norms of the off-diagonal row and column of ``Ã``): vectorised, unlike the sweep row by
+    row of LAPACK's ``gebal``, and within a factor of about 1.5 of its norm. Powers of two make
+    the similarity exact in floating point. Not differentiated (constant under autodiff): any
+    fixed ``D`` gives the same Gramians exactly."""
+    m = jax.lax.stop_gradient(jnp.abs(jnp.asarray(a, float)))
+    n = m.shape[-1]
+    m = m * (1.0 - jnp.eye(n, dtype=m.dtype))
+    e = jnp.zeros(m.shape[:-1], jnp.int32)
+
+    def power(e):  # 2^e exactly (jnp.exp2 need not be exact)
+        return jnp.ldexp(jnp.ones(e.shape, m.dtype), e)
+
+    for _ in range(sweeps):
+        d = power(e)
+        scaled = m * d[..., None, :] / d[..., :, None]
+        c, r = jnp.sum(scaled, axis=-2), jnp.sum(scaled, axis=-1)
+        ok = (c > 0) & (r > 0)
+        step = jnp.round(0.25 * jnp.log2(jnp.where(ok, r, 1.0) / jnp.where(ok, c, 1.0)))
+        e = e + jnp.where(ok, step, 0.0).astype(jnp.int32)
+    return power(e)
+
+
+def series_norm(a: Float[Array, "... n n"], horizon, doublings: int, *,
+                balance: bool = True) -> Float[Array, ...]:
+    """``‖Ã‖₁ T / 2^k``: the norm of the first interval's ``Ã h`` in :func:`horizon_gramians`
+    (``Ã`` the balanced ``A`` with `balance`), whose series are accurate to round-off while it is
+    at most :data:`SERIES_BOUND`. Traceable: a compiled caller can check it."""
+    a = jnp.asarray(a, float)
+    if balance:
+        d = balance_scaling(a)
+        a = a * d[..., None, :] / d[..., :, None]
+    norm = jnp.max(jnp.sum(jnp.abs(a), axis=-2), axis=-1)
+    return norm * jnp.asarray(horizon, float) / 2.0**doublings
+
+
+def horizon_doublings(a: Float[Array, "... n n"], horizon, *, balance: bool = True,
+                      bound: float = SERIES_BOUND) -> int:
+    """The fewest doublings of :func:`horizon_gramians` for a concrete `a` (the largest over a
+    batch) and `horizon`: the smallest ``k ≥ 0`` with :func:`series_norm` ``≤ bound``."""
+    if not is_concrete(a) or not is_concrete(horizon):
+        raise ValueError("horizon_doublings needs concrete a and horizon (it returns the static "
+                         "doublings of horizon_gramians)")
+    top = float(np.max(np.asarray(series_norm(a, horizon, 0, balance=balance))))
+    if not np.isfinite(top):
+        raise ValueError("a must be finite")
+    return max(0, int(np.ceil(np.log2(top / bound)))) if top > 0 else 0
+
+
+def _horizon(a, q, t, doublings, q0=None, balance=True):
     """``(M₀(T), S(T), Φ(T), M₀⁽⁰⁾(T))`` for symmetric `q` and `q0` (the last ``None``
-    without `q0`), all from one sequence of doublings."""
+    without `q0`), all from one sequence of doublings, in the coordinates ``z̃ = D⁻¹ z`` of
+    :func:`balance_scaling` with `balance` (``Ã = D⁻¹ A D``, ``Q̃ = D⁻¹ Q D⁻¹``; back by
+    ``G = D G̃ D``, ``Φ = D Φ̃ D⁻¹``)."""
+    if balance:
+        d = balance_scaling(a)
+        inner, outer = 1.0 / (d[:, None] * d[None, :]), d[:, None] * d[None, :]
+        a = a * d[None, :] / d[:, None]
+        q = q * inner
+        q0 = None if q0 is None else q0 * inner
     h = t / 2.0**doublings
     step = _taylor_expm1(a * h)
     m0, m1 = _moments(a, q, h)
     x = (m1, m0) if q0 is None else (m1, m0, _moments(a, q0, h)[0])
     step, x = _doublings(step, x, h, doublings)
     m1, m0 = x[0], x[1]
-    return (m0, t * m0 - m1, jnp.eye(a.shape[-1], dtype=a.dtype) + step,
-            x[2] if q0 is not None else None)
+    out = (m0, t * m0 - m1, jnp.eye(a.shape[-1], dtype=a.dtype) + step,
+           x[2] if q0 is not None else None)
+    if not balance:
+        return out
+    g, s, phi, g0 = out
+    return (g * outer, s * outer, phi * d[:, None] / d[None, :],
+            None if g0 is None else g0 * outer)
 
 
 def horizon_gramians(a: Float[Array, "... n n"], q: Float[Array, "... n n"], horizon, *,
-                     doublings: int = 24, q0=None):
+                     doublings: int = 24, q0=None, balance: bool = True):
     """The covariance ``G(T)`` at the horizon ``T`` of ``ż = A z + B w`` started at rest, and
     ``S(T) = ∫₀ᵀ G(t) dt`` (so ``S/T`` is the time-averaged covariance over ``[0, T]``).
 
@@ -282,9 +359,13 @@ def horizon_gramians(a: Float[Array, "... n n"], q: Float[Array, "... n n"], hor
     - `horizon`: ``T`` [s], > 0 (may be traced).
     - `doublings`: ``k``, the first interval is ``h = T / 2^k`` (module docstring). Its
       exponential and moments are Taylor polynomials of order :data:`TAYLOR_ORDER`, accurate
-      to round-off while ``‖A‖ h ≤ 0.05`` (truncation ``0.1⁹/9! ≈ 3e-15`` for the moments,
-      whose operator has twice the norm of ``A``): the default 24 covers ``‖A‖ T`` up to about
-      8·10⁵.
+      to round-off while ``‖Ã‖₁ h ≤`` :data:`SERIES_BOUND` ``= 0.05`` (truncation
+      ``0.1⁹/9! ≈ 3e-15`` for the moments, whose operator has twice the norm of ``A``;
+      :func:`series_norm` computes it): the default 24 covers ``‖Ã‖₁ T`` up to about 8·10⁵,
+      and :func:`horizon_doublings` gives the fewest that suffice for a given ``A``.
+    - `balance`: work in the coordinates of :func:`balance_scaling` (default): ``Ã = D⁻¹ A D``
+      instead of ``A``, exact, and for states of different units a norm smaller by orders of
+      magnitude, so fewer doublings suffice.
     - `q0`: optional second symmetric matrix (for instance ``z₀ z₀ᵀ`` of a deterministic start
       ``z₀``): its Gramian ``G₀(T) = ∫₀ᵀ e^{As} Q₀ e^{Aᵀs} ds`` is carried through the same
       doublings, at a fraction of a second call's cost.
@@ -306,7 +387,7 @@ def horizon_gramians(a: Float[Array, "... n n"], q: Float[Array, "... n n"], hor
     if is_concrete(t) and not np.all(np.isfinite(np.asarray(t)) & (np.asarray(t) > 0)):
         raise ValueError(f"horizon must be finite and > 0 [s] (got {np.asarray(t).tolist()})")
     out = _horizon_batch(jnp.asarray(a, float), jnp.asarray(q, float), t, doublings,
-                         None if q0 is None else jnp.asarray(q0, float))
+                         None if q0 is None else jnp.asarray(q0, float), bool(balance))
     return out if q0 is not None else out[:3]
 
 
@@ -318,19 +399,21 @@ def _check_symmetric(name, q):
             raise ValueError(f"{name} must be symmetric (a covariance intensity B W Bᵀ)")
 
 
-@functools.partial(jax.jit, static_argnums=(3,))
-def _horizon_batch(a, q, t, doublings, q0):
+@functools.partial(jax.jit, static_argnums=(3, 5))
+def _horizon_batch(a, q, t, doublings, q0, balance):
     shapes = [a.shape[:-2], q.shape[:-2], t.shape] + ([] if q0 is None else [q0.shape[:-2]])
     batch = jnp.broadcast_shapes(*shapes)
     a = jnp.broadcast_to(a, batch + a.shape[-2:])
     q = jnp.broadcast_to(q, batch + q.shape[-2:])
     t = jnp.broadcast_to(t, batch)
     if q0 is None:
-        fn = lambda a_, q_, t_: _horizon(a_, _sym(q_), t_, doublings)[:3]  # noqa: E731
+        fn = lambda a_, q_, t_: _horizon(a_, _sym(q_), t_, doublings,  # noqa: E731
+                                         balance=balance)[:3]
         args = (a, q, t)
     else:
         q0 = jnp.broadcast_to(q0, batch + q0.shape[-2:])
-        fn = lambda a_, q_, t_, p_: _horizon(a_, _sym(q_), t_, doublings, _sym(p_))  # noqa: E731
+        fn = lambda a_, q_, t_, p_: _horizon(a_, _sym(q_), t_, doublings,  # noqa: E731
+                                             _sym(p_), balance)
         args = (a, q, t, q0)
     for _ in batch:
         fn = jax.vmap(fn)
