@@ -60,6 +60,13 @@ def write_text(path: Path, text: str) -> Path:
     return Path(path)
 
 
+def save_figure(fig, path: Path, **savefig_kwargs) -> Path:
+    """Write a Matplotlib figure as PNG atomically (`savefig_kwargs` to ``fig.savefig``, e.g.
+    ``dpi``)."""
+    atomic_write(Path(path), lambda tmp: fig.savefig(tmp, format="png", **savefig_kwargs))
+    return Path(path)
+
+
 def write_json(path: Path, data) -> Path:
     """Write JSON atomically (NaN/inf as ``null``; NumPy and JAX arrays as lists)."""
     return write_text(path, json.dumps(_jsonable(data), indent=2, ensure_ascii=False) + "\n")

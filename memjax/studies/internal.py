@@ -5,6 +5,7 @@ command line. Not
 part of the API a user calls; the names may change without notice."""
 
 from ._atomic import atomic_write as atomic_write
+from ._atomic import save_figure as save_figure
 from ._atomic import write_json as write_json
 from ._atomic import write_text as write_text
 from ._progress import Phases as Phases

@@ -27,7 +27,7 @@ from memjax.paper.reproduction._report import (
     _status_note,
     stopped_cases,
 )
-from memjax.studies.internal import write_json, write_text
+from memjax.studies.internal import save_figure, write_json, write_text
 
 
 def fake_case(name="none", status_i=0, t_final=5.0):
@@ -62,6 +62,22 @@ def test_atomic_write_failure_keeps_old_file(tmp_path):
         write_json(path, {"x": object()})
     assert json.loads(path.read_text())["x"] == 1.0
     assert sorted(os.listdir(tmp_path)) == ["s.json"]
+
+
+def test_save_figure_writes_png_and_keeps_old_file_on_failure(tmp_path):
+    from matplotlib.figure import Figure
+
+    path = tmp_path / "f.png"
+    fig = Figure(figsize=(2, 1))
+    fig.add_subplot().plot([0, 1], [1, 0])
+    save_figure(fig, path, dpi=50)
+    first = path.read_bytes()
+    assert first[:8] == b"\x89PNG\r\n\x1a\n"
+    assert sorted(os.listdir(tmp_path)) == ["f.png"]
+    with pytest.raises(ValueError):
+        save_figure(fig, path, dpi=-1)  # Matplotlib refuses a negative resolution
+    assert path.read_bytes() == first
+    assert sorted(os.listdir(tmp_path)) == ["f.png"]
 
 
 def test_tables_put_paper_values_beside_ours():

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ...models.shimmy import INDICATORS, TABLE5
-from ...studies.internal import atomic_write
+from ...studies.internal import save_figure
 from ._cases import LABELS, METHODS, RANDOM_CASES, UNITS, CaseResult
 
 
@@ -168,12 +168,7 @@ def _figure(path: Path, case: CaseResult, title: str) -> Path:
                          f"{case.message[m]}" for m, t_stop in stops.items())
         title += f"\nstatistics window [0, {case.window_end:.3f}] s; shaded after it"
     fig.suptitle(title)
-
-    def write(tmp):
-        fig.savefig(tmp, format="png", dpi=110)
-
-    atomic_write(Path(path), write)
-    return Path(path)
+    return save_figure(fig, path, dpi=110)
 
 
 def _error_range(results: dict) -> list:

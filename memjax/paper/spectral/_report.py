@@ -6,12 +6,11 @@ from __future__ import annotations
 
 import os
 import time
-from pathlib import Path
 
 import numpy as np
 
 from memjax.models import shimmy
-from memjax.studies.internal import Phases, atomic_write, write_json, write_text
+from memjax.studies.internal import Phases, save_figure, write_json, write_text
 from memjax.studies.spectral import frequency_response, output_psd
 
 from ._shimmy import shimmy_road_state_space, shimmy_state_space
@@ -20,10 +19,6 @@ from ._table5 import exact_table5, fit_table5, gap_split, parallel_damper_scan
 #: Outputs drawn in the transfer-function and PSD plots.
 PLOTTED = ("BA", "SWS_L", "DTL_L", "BRAA")
 UNITS = shimmy.INDICATOR_UNITS
-
-
-def _save(fig, path) -> None:
-    atomic_write(Path(path), lambda tmp: fig.savefig(tmp, format="png", dpi=110))
 
 
 def _plots(out, params, road_class, freq):
@@ -44,7 +39,7 @@ def _plots(out, params, road_class, freq):
     ax_mag.legend(fontsize=8)
     ax_mag.set_title(f"Linearised shimmy model from the left road height, v = "
                      f"{float(params.v):g} m/s, m_b = {float(params.m_b):g} kg")
-    _save(fig, os.path.join(out, "transfer_functions.png"))
+    save_figure(fig, os.path.join(out, "transfer_functions.png"), dpi=110)
 
     road = shimmy_road_state_space(params, road_class)
     # One-sided PSD per Hz of unit white noise through the filter: 4π × two-sided per rad/s.
@@ -58,7 +53,7 @@ def _plots(out, params, road_class, freq):
     ax.set_ylabel("one-sided PSD")
     ax.set_title(f"Indicator PSDs on an ISO 8608 class {road_class} road (eq 80)")
     ax.legend(fontsize=8)
-    _save(fig, os.path.join(out, "psd.png"))
+    save_figure(fig, os.path.join(out, "psd.png"), dpi=110)
 
 
 def table5_markdown(table: dict, monte_carlo: dict | None = None) -> str:

@@ -5,12 +5,11 @@ limit-cycle amplitudes (what ``memjax stability`` writes)."""
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
 import numpy as np
 
 from memjax.models import shimmy
-from memjax.studies.internal import Phases, atomic_write, write_json, write_text
+from memjax.studies.internal import Phases, save_figure, write_json, write_text
 from memjax.studies.stability import mode_table, table_csv, table_markdown
 
 from ._critical import critical_speed, critical_speed_brackets
@@ -47,10 +46,6 @@ def _figure():
     return Figure(figsize=(6.4, 4.4), dpi=100)
 
 
-def _save(fig, path) -> None:
-    atomic_write(Path(path), lambda tmp: fig.savefig(tmp, format="png"))
-
-
 def plot_map(m, ylabel: str, yscale: float, path: str, title: str) -> None:
     """Steering abscissa over speed × parameter, with its zero contour (critical speeds)."""
     fig = _figure()
@@ -66,7 +61,7 @@ def plot_map(m, ylabel: str, yscale: float, path: str, title: str) -> None:
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=9)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_root_locus(params, speeds, path: str) -> None:
@@ -90,7 +85,7 @@ def plot_root_locus(params, speeds, path: str) -> None:
     ax.set_title(f"root locus of the steering modes, m_b = {float(params.m_b):.0f} kg",
                  fontsize=9)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_limit_cycle(result, vc, path: str, load: str, sprung_mass: float) -> None:
@@ -112,7 +107,7 @@ def plot_limit_cycle(result, vc, path: str, load: str, sprung_mass: float) -> No
                  f"(m_b = {sprung_mass:.0f} kg)", fontsize=9)
     ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def stability_report(out: str, *, base: shimmy.ShimmyParams | None = None,
