@@ -91,9 +91,31 @@ def test_stability_map_compiles_once():
     with compilations() as compiled:
         jax.block_until_ready(st.stability_map(params, speeds2, loads2))
     assert not compiled
+    # another setter and base on a grid of the same size: the same program
+    full = params.with_load(960.0)
+    with compilations() as compiled:
+        trail = st.stability_map(full, speeds, jnp.linspace(0.03, 0.1, 4),
+                                 setter=shimmy.ShimmyParams.with_trail)
+    assert not [c for c in compiled if "_map" in c], compiled
+    np.testing.assert_allclose(trail.steering_abscissa[:, 2],
+                               [st.steering_abscissa(full.with_trail(float(trail.values[2]))
+                                                     .with_speed(float(v))) for v in speeds],
+                               rtol=1e-9, atol=1e-12)
     # the unladen vehicle is stable, the fully laden one is not above about 14 m/s
     a = np.asarray(m.steering_abscissa)
     assert np.all(a[:, 0] < 0) and np.any(a[:, -1] > 0)
+
+
+def test_shimmy_modes_compiles_once_for_defaults_and_set_values():
+    """A default speed (weakly typed, from a Python float) and one set by with_speed, the
+    method given or left out: one compiled program."""
+    p = shimmy.ShimmyParams.for_load("full")
+    jax.block_until_ready(st.shimmy_modes(p, "integrated").eigenvalues)
+    with compilations() as compiled:
+        jax.block_until_ready(st.shimmy_modes(p.with_speed(31.0)).eigenvalues)
+        jax.block_until_ready(st.shimmy_modes(p.with_load(700.0), method="integrated")
+                              .eigenvalues)
+    assert not [c for c in compiled if "_modes" in c], compiled
 
 
 def test_critical_speed_compiles_once_for_every_bracket():
@@ -130,12 +152,26 @@ def test_time_simulation_confirms_linear_prediction():
     offsets = np.array([0.5, 1.0, 2.0])
     r = st.limit_cycle_amplitudes(params, vc + offsets, t1=120.0, theta0=0.03, window=10.0)
     assert np.all(r["settled"]) and np.all(r["status"] == 0)
+    assert r["ts"][0] == pytest.approx(110.0) and r["theta1"].shape == (3, 5001)
     # supercritical Hopf: amplitude ∝ (v − v_c)^½ (measured 0.47 over 0.25-1 m/s above v_c)
     exponent = np.polyfit(np.log(offsets), np.log(r["amplitude"]), 1)[0]
     assert 0.35 < exponent < 0.65
     # and no large cycle below v_c: a 0.1 rad start decays
     below = st.limit_cycle_amplitudes(params, np.array([vc - 0.5]), t1=100.0, theta0=0.1)
     assert below["amplitude"][0] < 1e-3
+
+
+def test_straight_running_saves_from_a_later_time():
+    """`save_from` keeps the save times of the whole grid from that time on, and their values:
+    saving does not move the steps."""
+    p = shimmy.ShimmyParams.for_load("full", v=20.0)
+    ts, theta, status = st.straight_running(p, t1=1.0, save_dt=0.01)
+    tail_ts, tail, tail_status = st.straight_running(p, t1=1.0, save_dt=0.01, save_from=0.6)
+    keep = np.asarray(ts) >= 0.6
+    assert int(status) == int(tail_status) == 0 and keep.sum() == 41
+    np.testing.assert_array_equal(np.asarray(tail_ts), np.asarray(ts)[keep])
+    np.testing.assert_allclose(np.asarray(tail), np.asarray(theta)[keep], rtol=1e-12,
+                               atol=1e-15)
 
 
 def test_parallel_damper_variant():

@@ -10,7 +10,7 @@ import optimistix as optx
 
 from memjax.models import shimmy
 
-from ._shimmy import stability_map, steering_abscissa
+from ._shimmy import steering_abscissa
 
 
 def _growth(speed, params):
@@ -64,9 +64,8 @@ def critical_speed_brackets(params: shimmy.ShimmyParams, speeds) -> list[tuple[f
     increasing speed, ``"regain"`` where it becomes stable again.
     """
     speeds = np.asarray(speeds, float)
-    m = stability_map(params, speeds, jnp.asarray([params.m_b]),
-                      setter=shimmy.ShimmyParams.with_load)
-    g = np.asarray(m.steering_abscissa)[:, 0]
+    # One compiled call per speed, the program the modal tables and the bisection use.
+    g = np.array([float(steering_abscissa(params.with_speed(v))) for v in speeds])
     out = []
     for i in range(len(speeds) - 1):
         if g[i] < 0 <= g[i + 1]:

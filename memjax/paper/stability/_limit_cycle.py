@@ -14,7 +14,8 @@ from ._shimmy import StraightRoad
 
 
 def straight_running(params: shimmy.ShimmyParams, *, t1: float, theta0=1e-3,
-                     save_dt: float = 2e-3, method: str = "integrated"):
+                     save_dt: float = 2e-3, method: str = "integrated",
+                     save_from: float = 0.0):
     """Simulate straight running on a flat road from a small steering disturbance.
 
     Both wheels start steered by `theta0` [rad] (the in-phase disturbance a steering linkage
@@ -25,6 +26,9 @@ def straight_running(params: shimmy.ShimmyParams, *, t1: float, theta0=1e-3,
 
     - `params`: :class:`memjax.models.shimmy.ShimmyParams`.
     - `t1`: length [s]; `save_dt`: save interval [s] (both concrete).
+    - `save_from`: the first save time [s] (concrete): the save times are those of the grid
+      ``0, save_dt, ..., t1`` from `save_from` on. A long run whose end alone is wanted saves
+      only that.
     - `theta0`: initial steer angle of both wheels [rad].
     - `method`: ``"integrated"`` or ``"classical"``.
 
@@ -36,16 +40,18 @@ def straight_running(params: shimmy.ShimmyParams, *, t1: float, theta0=1e-3,
     theta0 = jnp.asarray(theta0, float)
     p = eqx.tree_at(lambda q: (q.theta1_0, q.theta2_0, q.theta3_0), params,
                     (theta0, theta0, jnp.zeros_like(theta0)))
-    ts = jnp.linspace(0.0, t1, int(round(t1 / save_dt)) + 1)
+    grid = np.linspace(0.0, t1, int(round(t1 / save_dt)) + 1)
+    ts = jnp.asarray(grid[grid >= save_from])
     sol = shimmy.simulate_shimmy(p, StraightRoad(speed=p.v), method=method, t1=t1, ts=ts,
                                  max_steps=2_000_000)
     return ts, sol.state.x[..., 0], sol.status
 
 
 @eqx.filter_jit
-def _straight_batch(params, t1, theta0, save_dt, method):
+def _straight_batch(params, t1, theta0, save_dt, method, save_from):
     return jax.vmap(lambda p, th: straight_running(p, t1=t1, theta0=th, save_dt=save_dt,
-                                                   method=method))(params, theta0)
+                                                   method=method, save_from=save_from)
+                    )(params, theta0)
 
 
 def _peaks(y):
@@ -104,12 +110,12 @@ def limit_cycle_amplitudes(params: shimmy.ShimmyParams, speeds, *, t1: float = 4
     **Returns:**
 
     ``{"speed", "amplitude", "settled" (|1 − ratio| < 2 %), "status", "ts", "theta1"}`` as numpy
-    arrays.
+    arrays; ``ts`` and ``theta1`` cover the last `window` only (the part that is saved).
     """
     speeds = np.asarray(speeds, float)
     batch = jax.vmap(params.with_speed)(jnp.asarray(speeds))
     theta0 = jnp.broadcast_to(jnp.asarray(theta0, float), speeds.shape)
-    ts, theta, status = _straight_batch(batch, t1, theta0, save_dt, method)
+    ts, theta, status = _straight_batch(batch, t1, theta0, save_dt, method, t1 - window)
     ts, theta = np.asarray(ts)[0], np.asarray(theta)
     last = ts >= t1 - window
     half = ts >= t1 - window / 2

@@ -67,7 +67,6 @@ class StraightRoad(shimmy.AbstractRoad):
         return float("inf")
 
 
-@eqx.filter_jit
 def shimmy_linearization(params: shimmy.ShimmyParams, method: str = "integrated", *,
                          reduce: bool = True) -> Linearization:
     """Linearisation of the shimmy model about straight running at ``params.v``.
@@ -82,15 +81,34 @@ def shimmy_linearization(params: shimmy.ShimmyParams, method: str = "integrated"
 
     A :class:`Linearization` in ``(x, v, α)``: 20 states, or 18 reduced.
     """
+    return _linearization(_strong(params), method, reduce)
+
+
+def _strong(params):
+    """`params` with every inexact leaf not weakly typed: a default made from a Python float
+    is weakly typed, a value set by a ``with_*`` setter is not, and a compiled function would
+    otherwise compile once for each mixture."""
+    return jax.tree.map(lambda x: jnp.asarray(x, dtype=x.dtype) if eqx.is_inexact_array(x)
+                        else x, params)
+
+
+# The compiled functions take every argument positionally, so that a call that leaves a
+# default out and one that spells it out share one compiled program.
+@eqx.filter_jit
+def _linearization(params, method, reduce):
     system = shimmy.system_for(method)
     lin = linearize(system, (params, StraightRoad(speed=params.v)))
     return lin.reduced(NEUTRAL) if reduce else lin
 
 
-@eqx.filter_jit
 def shimmy_modes(params: shimmy.ShimmyParams, method: str = "integrated") -> Modes:
     """:func:`modal_analysis` of :func:`shimmy_linearization` (reduced)."""
-    return modal_analysis(shimmy_linearization(params, method))
+    return _modes(_strong(params), method)
+
+
+@eqx.filter_jit
+def _modes(params, method):
+    return modal_analysis(_linearization(params, method, True))
 
 
 def steering_abscissa(params: shimmy.ShimmyParams, method: str = "integrated"):
@@ -135,16 +153,15 @@ def _summary(params, threshold=0.5):
 
 
 @eqx.filter_jit
-def _map(params, speeds, values, setter):
-    def one(v, value):
-        return _summary(setter(params, value).with_speed(v))
-
-    return jax.vmap(jax.vmap(one, in_axes=(None, 0)), in_axes=(0, None))(speeds, values)
+def _map(batch):
+    return jax.vmap(_summary)(batch)
 
 
 def stability_map(params: shimmy.ShimmyParams, speeds, values,
                   setter=shimmy.ShimmyParams.with_load) -> StabilityMap:
-    """Least-damped modes over ``speeds × values``, one compiled, doubly vmapped program.
+    """Least-damped modes over ``speeds × values``: the grid's parameters are set first, then
+    one compiled, vmapped program takes them all, the same program for every setter and base
+    (a map over load and one over trail of the same size compile once).
 
     **Arguments:**
 
@@ -152,13 +169,20 @@ def stability_map(params: shimmy.ShimmyParams, speeds, values,
     - `speeds`: speeds [m/s], shape ``(S,)``.
     - `values`: values of the second parameter, shape ``(P,)``.
     - `setter`: ``setter(params, value) -> params`` (default
-      :meth:`~memjax.models.shimmy.ShimmyParams.with_load`: sprung mass in kg). Pass the same
-      function object each call so that the program is reused.
+      :meth:`~memjax.models.shimmy.ShimmyParams.with_load`: sprung mass in kg).
 
     **Returns:**
 
     A :class:`StabilityMap`.
     """
     speeds, values = jnp.asarray(speeds, float), jnp.asarray(values, float)
-    out = _map(params, speeds, values, setter)
-    return StabilityMap(speeds, values, *out)
+    grid_v, grid_x = (g.ravel() for g in jnp.meshgrid(speeds, values, indexing="ij"))
+    batch = _grid_params(params, grid_v, grid_x, setter)
+    out = _map(batch)
+    shape = (speeds.shape[0], values.shape[0])
+    return StabilityMap(speeds, values, *(o.reshape(shape) for o in out))
+
+
+@eqx.filter_jit
+def _grid_params(params, speeds, values, setter):
+    return _strong(jax.vmap(lambda v, x: setter(params, x).with_speed(v))(speeds, values))
