@@ -147,7 +147,7 @@ def test_balance_scaling_is_exact_and_shrinks_the_norm():
                                      epsabs=0, epsrel=1e-13)[0] * d[None, :]
     k = spectral.horizon_doublings(a, t)
     g, s, phi = spectral.horizon_gramians(a, q, t, doublings=k)
-    g_off, s_off, phi_off = spectral.horizon_gramians(a, q, t, doublings=40, balance=False)
+    g_off, s_off, _ = spectral.horizon_gramians(a, q, t, doublings=40, balance=False)
     np.testing.assert_allclose(g, g_ref, rtol=1e-10, atol=1e-12 * np.abs(g_ref).max())
     np.testing.assert_allclose(g, g_off, rtol=1e-10, atol=1e-12 * np.abs(g_ref).max())
     np.testing.assert_allclose(s, s_off, rtol=1e-10, atol=1e-12 * np.abs(s_off).max())

@@ -64,7 +64,7 @@ def critical_speed_brackets(params: shimmy.ShimmyParams, speeds) -> list[tuple[f
     increasing speed, ``"regain"`` where it becomes stable again.
     """
     speeds = np.asarray(speeds, float)
-    # One compiled call per speed, the program the modal tables and the bisection use.
+    # One call per speed of the modal tables' compiled program (no new compilation).
     g = np.array([float(steering_abscissa(params.with_speed(v))) for v in speeds])
     out = []
     for i in range(len(speeds) - 1):

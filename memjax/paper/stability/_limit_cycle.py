@@ -116,11 +116,10 @@ def limit_cycle_amplitudes(params: shimmy.ShimmyParams, speeds, *, t1: float = 4
     batch = jax.vmap(params.with_speed)(jnp.asarray(speeds))
     theta0 = jnp.broadcast_to(jnp.asarray(theta0, float), speeds.shape)
     ts, theta, status = _straight_batch(batch, t1, theta0, save_dt, method, t1 - window)
-    ts, theta = np.asarray(ts)[0], np.asarray(theta)
-    last = ts >= t1 - window
+    ts, theta = np.asarray(ts)[0], np.asarray(theta)  # the last `window` only
     half = ts >= t1 - window / 2
-    first = last & ~half
-    amp = 0.5 * (theta[:, last].max(1) - theta[:, last].min(1))
+    first = ~half
+    amp = 0.5 * (theta.max(1) - theta.min(1))
     a1 = 0.5 * (theta[:, first].max(1) - theta[:, first].min(1))
     a2 = 0.5 * (theta[:, half].max(1) - theta[:, half].min(1))
     settled = np.abs(1.0 - a2 / np.maximum(a1, 1e-300)) < 0.02

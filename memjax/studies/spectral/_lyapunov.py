@@ -271,7 +271,7 @@ def balance_scaling(a: Float[Array, "... n n"], *, sweeps: int = BALANCE_SWEEPS
                     ) -> Float[Array, "... n"]:
     """Powers of two ``d`` such that ``Ã = D⁻¹ A D``, ``D = diag(d)``, has rows and columns of
     like size, and so a far smaller norm where the states have different units (the shimmy
-    model's: 3.8·10⁴ /s before, 4.5·10² /s after). Damped simultaneous equilibration (every
+    model's ``‖A‖₁``: 4.2·10⁴ /s before, 448 /s after). Damped simultaneous equilibration (every
     ``d_i`` moves by the power of two nearest ``(r_i / c_i)^{1/4}``, ``r_i`` and ``c_i`` the
     1-norms of the off-diagonal row and column of ``Ã``): vectorised, unlike the sweep row by
     row of LAPACK's ``gebal``, and within a factor of about 1.5 of its norm. Powers of two make
