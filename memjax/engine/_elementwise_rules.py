@@ -29,6 +29,12 @@ from ._elements import (
     is_large,
     positions,
 )
+from ._index_replay import (
+    dynamic_slice_positions,
+    gather_positions,
+    iota_positions,
+)
+from ._index_replay import scatter_positions as _scatter_replay
 from ._jax_compat import scatter_positions
 
 # Element-wise primitives: the output element (i) depends only on the operand elements (i).
@@ -104,6 +110,12 @@ def _bind_elementwise(prim, params, values, out_aval):
                            for v in values], **params)
 
 
+#: Data movement replayed in NumPy on the element positions (:mod:`._index_replay`; ``None``
+#: from one of them: bind the primitive instead).
+_REPLAY = {"gather": gather_positions, "scatter": _scatter_replay,
+           "dynamic_slice": dynamic_slice_positions}
+
+
 def _move(prim, params, invals, in_avals, ctx):
     """Data movement with constant indices: apply the primitive to the positions of the
     elements (integers), then pick the elements. ``None`` if an index is not constant."""
@@ -130,9 +142,10 @@ def _move(prim, params, invals, in_avals, ctx):
         pos_args[i] = positions(e.shape) + offset
         offset += e.size
     pos_args = [np.asarray(a) for a in pos_args]
-    if name == "scatter":
+    out_pos = _REPLAY[name](params, *pos_args) if name in _REPLAY else None
+    if out_pos is None and name == "scatter":
         out_pos = scatter_positions(params, *pos_args)
-    else:
+    elif out_pos is None:
         with jax.ensure_compile_time_eval():
             out_pos = np.asarray(prim.bind(*pos_args, **params))
     pool_arr = np.empty(len(pool), dtype=object)
@@ -273,8 +286,7 @@ def _rule_unstack(eqn, invals, in_avals, ctx):
 
 
 def _rule_iota(eqn, invals, in_avals, ctx):
-    with jax.ensure_compile_time_eval():
-        return [elements_of(np.asarray(eqn.primitive.bind(**eqn.params)), eqn.outvars[0].aval, ctx)]
+    return [elements_of(iota_positions(eqn.params), eqn.outvars[0].aval, ctx)]
 
 
 def _small(rule):

@@ -222,8 +222,12 @@ def _concrete(tree, batched):
             if value is None:
                 return None
             if batched:
-                value = value[0]
-            out.append(value if isinstance(value, jax.Array) else jnp.asarray(value))
+                # The first member on the host where it has a NumPy form: an eager ``a[0]``
+                # compiles a program for every leaf shape.
+                keys = isinstance(value, jax.Array) and jnp.issubdtype(value.dtype,
+                                                                        jax.dtypes.prng_key)
+                value = value[0] if keys else np.asarray(value)[0]
+            out.append(value if isinstance(value, jax.Array) else jax.device_put(value))
         else:
             out.append(leaf)
     return jax.tree_util.tree_unflatten(treedef, out)

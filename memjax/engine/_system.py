@@ -198,6 +198,29 @@ class AbstractLagrangianSystem(eqx.Module):
             structure = detect_structure(compiled, draws)
         return dataclasses.replace(self, mass_structure=structure)
 
+    def with_mass_pattern(self, pattern):
+        """The same system, with a sparsity pattern of its mass matrix that is known from the
+        model's structure (which coordinates share an inertial element), instead of detected.
+
+        :meth:`with_mass_structure` finds the pattern numerically and for that traces and
+        compiles the dense mass matrix once per process; a model whose pattern follows from
+        its elements can state it. The pattern must cover every entry that can be non-zero
+        (an entry left out is taken as zero): a test of the model should compare it with
+        :meth:`with_mass_structure`'s.
+
+        **Arguments:**
+
+        - `pattern`: ``n_dof × n_dof`` booleans, ``True`` where ``M`` may be non-zero (made
+          symmetric, with the diagonal added).
+        """
+        import dataclasses
+
+        pattern = np.asarray(pattern, dtype=bool)
+        if pattern.shape != (self.n_dof, self.n_dof):
+            raise ValueError(f"pattern must have shape (n_dof, n_dof) = ({self.n_dof}, "
+                             f"{self.n_dof}) (got {pattern.shape})")
+        return dataclasses.replace(self, mass_structure=MassStructure.from_pattern(pattern))
+
     # -- what each method provides ----------------------------------------------------------
     @abc.abstractmethod
     def mass_matrix(self, t, state: State, args: Args = None) -> Float[Array, "n n"]:

@@ -70,3 +70,15 @@ def test_structured_cholesky_against_numpy(seed):
 def test_pattern_must_be_square():
     with pytest.raises(ValueError, match="pattern must be a square"):
         MassStructure.from_pattern(np.ones((2, 3), bool))
+
+
+def test_stated_pattern_gives_the_detected_structure_and_rejects_a_wrong_shape():
+    """with_mass_pattern builds the same structure as detection for the chain (a banded
+    pattern, stated from its springs' and masses' couplings by hand), and refuses a pattern
+    of the wrong shape with a line naming it."""
+    detected = IntegratedLagrangian(chain_lagrangian, 6).with_mass_structure()
+    band = np.abs(np.subtract.outer(np.arange(6), np.arange(6))) <= 1
+    stated = IntegratedLagrangian(chain_lagrangian, 6).with_mass_pattern(band)
+    assert stated.mass_structure == detected.mass_structure
+    with pytest.raises(ValueError, match=r"pattern must have shape \(n_dof, n_dof\) = \(6, 6\)"):
+        IntegratedLagrangian(chain_lagrangian, 6).with_mass_pattern(np.eye(5, dtype=bool))

@@ -401,3 +401,25 @@ def test_gradient_through_a_run():
     h = 1.0
     fd = (float(objective(22e3 + h)) - float(objective(22e3 - h))) / (2 * h)
     np.testing.assert_allclose(g, fd, rtol=1e-6)
+
+
+@pytest.mark.parametrize("method", ["integrated", "classical"])
+def test_stated_mass_pattern_is_the_detected_one(method):
+    """MASS_PATTERN, which both systems state instead of detecting, equals the pattern found
+    numerically at random states (two parameter sets, both road types), so no entry that can
+    be non-zero is taken as zero; the pattern is not the dense one."""
+    import dataclasses
+
+    from memjax.models.shimmy import MASS_PATTERN, system_for
+
+    system = system_for(method)
+    bare = dataclasses.replace(system, mass_structure=None)
+    assert np.array_equal(np.asarray(system.mass_structure.pattern), MASS_PATTERN)
+    assert not system.mass_structure.dense
+    for params, road in (
+            (ShimmyParams(), pulse_road(ShimmyParams())),
+            (ShimmyParams.for_load("full", v=30.0),
+             random_road(jax.random.key(3), "B", params=ShimmyParams.for_load("full", v=30.0),
+                         duration=1.0))):
+        detected = bare.with_mass_structure((params, road), seed=7, samples=4)
+        assert detected.mass_structure == system.mass_structure

@@ -21,6 +21,7 @@ from ._indicators import peak_stroke as peak_stroke
 from ._indicators import relative_error as relative_error
 from ._indicators import time_series as time_series
 from ._model import COORDINATES as COORDINATES
+from ._model import MASS_PATTERN as MASS_PATTERN
 from ._model import ROAD_SUBSTEPS as ROAD_SUBSTEPS
 from ._model import STROKE_CONSTRAINTS as STROKE_CONSTRAINTS
 from ._model import classical_system as classical_system

@@ -18,7 +18,6 @@ from __future__ import annotations
 import functools
 
 import diffrax
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -31,7 +30,7 @@ from ...engine import (
 )
 from ...engine.internal import is_concrete
 from ._params import ShimmyParams
-from ._road import AbstractRoad, RandomRoad, pulse_road
+from ._road import AbstractRoad, RandomRoad
 from ._tire import vertical_loads
 
 #: Names of the nine coordinates, in order.
@@ -176,6 +175,22 @@ def _constraints():
     return {STROKE_CONSTRAINTS[0]: _stroke_margin(0), STROKE_CONSTRAINTS[1]: _stroke_margin(1)}
 
 
+def _mass_pattern():
+    pattern = np.eye(9, dtype=bool)
+    for wheel, node in ((ZW1, ZS1), (ZW2, ZS2)):
+        pattern[wheel, node] = pattern[node, wheel] = True
+    pattern.flags.writeable = False
+    return pattern
+
+
+#: Where the shimmy model's mass matrix may be non-zero, by both methods: the diagonal (every
+#: coordinate carries its own inertia in eq 63) and the pairs (z_wi, z_si), which each side's
+#: mem-inerter couples through its stroke ``r ζ̇_wi − ζ̇_si``. It holds for every parameter
+#: value; stated, not detected, so that no process traces and compiles the dense mass matrix
+#: to find it (the model's tests compare it with the detected pattern).
+MASS_PATTERN = _mass_pattern()
+
+
 @functools.cache
 def integrated_system() -> IntegratedLagrangian:
     """The shimmy model by the integrated Lagrangian method (eqs 58-66, 78).
@@ -189,14 +204,14 @@ def integrated_system() -> IntegratedLagrangian:
     −w/2 the model would describe more channel than the device has).
 
     The same object is returned on every call, so that every run shares one compiled program;
-    ``args = (params, road)``. The mass-matrix sparsity is detected once
-    (:meth:`memjax.IntegratedLagrangian.with_mass_structure`), which makes the vector field
+    ``args = (params, road)``. The mass matrix's sparsity is :data:`MASS_PATTERN`
+    (:meth:`memjax.IntegratedLagrangian.with_mass_pattern`), which makes the vector field
     cheaper without changing it.
     """
     return IntegratedLagrangian(
         _integrated_lagrangian, 9, dissipation=_dissipation, forces=_forces,
         aux_rate=_slip_rates, n_aux=2, constraints=_constraints(), names=COORDINATES,
-    ).with_mass_structure(_reference_args())
+    ).with_mass_pattern(MASS_PATTERN)
 
 
 @functools.cache
@@ -208,16 +223,7 @@ def classical_system() -> ClassicalLagrangian:
     return ClassicalLagrangian(
         _classical_lagrangian, 9, dissipation=_dissipation, forces=_forces,
         aux_rate=_slip_rates, n_aux=2, constraints=_constraints(), names=COORDINATES,
-    ).with_mass_structure(_reference_args())
-
-
-def _reference_args():
-    # The sparsity pattern of M (a diagonal plus the wheel-node pairs (z_wi, z_si)) does not
-    # depend on parameter values; it is detected once, with the default parameters. Concrete
-    # values even if the first call comes from inside a jit/vmap/grad trace.
-    with jax.ensure_compile_time_eval():
-        params = ShimmyParams()
-        return params, pulse_road(params)
+    ).with_mass_pattern(MASS_PATTERN)
 
 
 def system_for(method: str):

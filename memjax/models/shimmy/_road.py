@@ -10,6 +10,7 @@ speed or class) is new data, not a new program, and ``jax.grad``/``jax.vmap`` pa
 from __future__ import annotations
 
 import abc
+import functools
 
 import equinox as eqx
 import jax
@@ -289,6 +290,15 @@ def random_road(
         check_positive("random_road", name, value)
     n = int(round(duration / dt)) + 1
 
+    heights, integrals = _random_tracks(key, gq, n0, n00, speed, dt, n, independent)
+    return RandomRoad(dt=dt, heights=heights, integrals=integrals, speed=speed)
+
+
+@functools.partial(jax.jit, static_argnums=(5, 6, 7))
+def _random_tracks(key, gq, n0, n00, speed, dt, n, independent):
+    """The heights and their running integrals of :func:`random_road`'s two tracks, one
+    compiled program for every road of the same length (built op by op, each road would
+    compile its own recursion)."""
     noise = jax.random.normal(key, (2, n - 1), dtype=jnp.result_type(float))
     if not independent:
         noise = jnp.stack([noise[0], noise[0]])
@@ -308,4 +318,4 @@ def random_road(
     increments = 0.5 * dt * (heights[:, 1:] + heights[:, :-1])
     integrals = jnp.concatenate([jnp.zeros((2, 1), heights.dtype),
                                  jnp.cumsum(increments, axis=1)], axis=1)
-    return RandomRoad(dt=dt, heights=heights, integrals=integrals, speed=speed)
+    return heights, integrals

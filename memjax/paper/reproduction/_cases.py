@@ -1,7 +1,8 @@
 """Running the cases of the reproduction: both methods on the pulse (Table 4) and random-road
 (Table 5) cases, each set in one batched call per method, with the statistics taken over the
-window both runs reached. The pulse cases (eq 79) run adaptively (``jax.vmap`` of
-``simulate_shimmy``, rtol 1e-8: the pulse tables are defined by these runs); the random-road
+window both runs reached. The pulse cases (eq 79) run adaptively (``simulate_shimmy``,
+rtol 1e-8, one case after the other through one compiled program: the pulse tables are defined
+by these runs); the random-road
 cases (eq 80) take the equal steps that ``simulate_shimmy`` takes on a random road, the whole
 set in lockstep (``memjax.simulate_batch``: the same steps, equal to ``jax.vmap`` of
 ``simulate_shimmy`` to rounding), the cases of several road seeds in one batch if asked
@@ -128,35 +129,49 @@ class CaseResult:
 
 def stack_cases(trees):
     """One batch from per-case pytrees of equal structure (parameters, roads): each leaf
-    stacked along a new leading axis, the batch axis of :func:`run_cases`."""
-    return jax.tree.map(lambda *leaves: jnp.stack(leaves), *trees)
+    stacked along a new leading axis, the batch axis of :func:`run_cases`. Stacked on the host
+    (NumPy), except typed PRNG keys: eager ``jnp.stack`` compiles a program per leaf shape."""
+    def stack(*leaves):
+        if any(isinstance(a, jax.Array) and jnp.issubdtype(a.dtype, jax.dtypes.prng_key)
+               for a in leaves):
+            return jnp.stack(leaves)
+        return np.stack([np.asarray(a) for a in leaves])
+
+    return jax.tree.map(stack, *trees)
 
 
 @eqx.filter_jit
-def _run_batch(params, roads, ts, t1, method):
-    def one(p, road):
-        return _simulate_shimmy(p, road, method=method, t1=t1, ts=ts)
+def _run_one(params, road, ts, t1, method):
+    return _simulate_shimmy(params, road, method=method, t1=t1, ts=ts)
 
-    return jax.vmap(one)(params, roads)
+
+def _run_adaptive(params, roads, ts, t1, method):
+    """The pulse cases one after the other through one compiled adaptive run, stacked into
+    one batch: what ``jax.vmap`` of ``simulate_shimmy`` gives, to rounding (its batched
+    program takes longer to trace and compile than the three runs take; docs/performance.md)."""
+    return stack_cases([_run_one(p, r, ts, t1, method) for p, r in zip(params, roads)])
 
 
 def _run_lockstep(params, roads, ts, t1, method):
     """The random-road cases in lockstep: the equal steps of ``simulate_shimmy`` on a random
     road (``road.dt / ROAD_SUBSTEPS``), the whole batch in one ``memjax.simulate_batch``."""
     system = system_for(method)
+    states = stack_cases([initial_state(p, method) for p in params])
+    params, roads = stack_cases(params), stack_cases(roads)
     steps = int(round(t1 / float(roads.dt))) * ROAD_SUBSTEPS
-    states = jax.vmap(lambda p: initial_state(p, method))(params)
     sol = simulate_batch(system, states, (params, roads), t1=t1, ts=np.asarray(ts),
                          steps=steps)
     # The save times per member, as jax.vmap(simulate) gives them.
-    return eqx.tree_at(lambda s: s.ts, sol, jnp.broadcast_to(sol.ts, sol.valid.shape))
+    return eqx.tree_at(lambda s: s.ts, sol, np.broadcast_to(np.asarray(sol.ts),
+                                                            sol.valid.shape))
 
 
 def _run(params, roads, ts, t1, method):
-    """One method's batch by the path its road type takes (module docstring)."""
-    if isinstance(roads, RandomRoad):
+    """One method's cases (lists of per-case parameters and roads) by the path their road
+    type takes (module docstring), as one batch."""
+    if isinstance(roads[0], RandomRoad):
         return _run_lockstep(params, roads, ts, t1, method)
-    return _run_batch(params, roads, ts, t1, method)
+    return _run_adaptive(params, roads, ts, t1, method)
 
 
 def _common_window(*sols):
@@ -198,8 +213,8 @@ def _one_method_statistics(sol, params, roads, statistic):
 
 def run_method(params, roads, *, t1: float, method: str, statistic: str,
                save_dt: float = SAVE_DT):
-    """One method on cases that share shapes, by the reproduction's batched paths (adaptive
-    ``jax.vmap`` on a pulse, lockstep on a random road, as :func:`run_cases`), each case's
+    """One method on cases that share shapes, by the reproduction's paths (adaptive runs on a
+    pulse, lockstep on a random road, as :func:`run_cases`), each case's
     statistic over its own valid window (ending :data:`STOP_MARGIN` before a stop).
 
     **Arguments:**
@@ -216,8 +231,8 @@ def run_method(params, roads, *, t1: float, method: str, statistic: str,
     """
     system_for(method)  # build (and cache) the system outside any trace
     ts = jnp.linspace(0.0, t1, int(round(t1 / save_dt)) + 1)
+    sol = _run(params, roads, ts, t1, method)
     batch_params, batch_roads = stack_cases(params), stack_cases(roads)
-    sol = _run(batch_params, batch_roads, ts, t1, method)
     values, status, t_final = _one_method_statistics(sol, batch_params, batch_roads, statistic)
     return ({k: np.asarray(v) for k, v in values.items()}, np.asarray(status),
             np.asarray(t_final))
@@ -225,8 +240,8 @@ def run_method(params, roads, *, t1: float, method: str, statistic: str,
 
 def run_cases(names, params, roads, *, t1: float, statistic: str, save_dt: float = SAVE_DT,
               keep_series=(), on_method: Callable[[str], None] | None = None) -> dict:
-    """Run cases that share shapes with both methods: one batched call per method (adaptive
-    ``jax.vmap`` on a pulse, lockstep on a random road), the two methods side by side from two
+    """Run cases that share shapes with both methods: one compiled program per method
+    (adaptive runs on a pulse, lockstep on a random road), the two methods side by side from two
     threads, each on its own device when there are several (module docstring).
 
     **Arguments:**
@@ -247,14 +262,13 @@ def run_cases(names, params, roads, *, t1: float, statistic: str, save_dt: float
     for method in METHODS:
         system_for(method)  # build (and cache) the systems outside any trace
     ts = jnp.linspace(0.0, t1, int(round(t1 / save_dt)) + 1)
-    batch_params, batch_roads = stack_cases(params), stack_cases(roads)
     devices = jax.devices()
 
     def run(method, device):
         # On its own device, so that the two methods run side by side (memjax's CPU layout
         # gives one single-threaded XLA device per core).
-        p, r, t = jax.device_put((batch_params, batch_roads, ts), device)
-        return jax.block_until_ready(_run(p, r, t, t1, method))
+        with jax.default_device(device):
+            return jax.block_until_ready(_run(params, roads, ts, t1, method))
 
     with ThreadPoolExecutor(max_workers=min(len(METHODS), len(devices))) as pool:
         futures = {m: pool.submit(run, m, devices[i % len(devices)])
@@ -264,7 +278,7 @@ def run_cases(names, params, roads, *, t1: float, statistic: str, save_dt: float
             sols[method] = jax.device_put(futures[method].result(), devices[0])
             if on_method is not None:
                 on_method(method)
-    batch_params, batch_roads = jax.device_put((batch_params, batch_roads), devices[0])
+    batch_params, batch_roads = stack_cases(params), stack_cases(roads)
     ev = jax.device_get(_evaluate_batch(sols["integrated"], sols["classical"], batch_params,
                                         batch_roads, statistic))
     codes = {m: np.asarray(jax.device_get(sols[m].status)) for m in METHODS}

@@ -3,7 +3,7 @@
 What is run (all with the documented defaults of :class:`~memjax.models.shimmy.ShimmyParams`):
 
 - **Table 4** (pulse of eq 79, v = 10 m/s, PTP over the whole run): the three load cases, one
-  ``jax.vmap`` call per method (the loads differ only in ``m_b``, which is data).
+  compiled adaptive program per method (the loads differ only in ``m_b``, which is data).
 - **Table 5** (random road of eq 80, RMS over the whole run): the four cases of
   :data:`~memjax.models.shimmy.TABLE5_CASES`, plus the half load at class B, 30 m/s, which the
   paper shows only in Fig 13 (load rates 0, 0.5, 1). The roads of all cases come from the same
