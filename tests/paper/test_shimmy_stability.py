@@ -118,6 +118,25 @@ def test_shimmy_modes_compiles_once_for_defaults_and_set_values():
     assert not [c for c in compiled if "_modes" in c], compiled
 
 
+def test_modal_tables_side_by_side_leave_the_callers_program():
+    """The modal tables run their two methods side by side on two devices; the integrated
+    method's program is the caller's own, so a later shimmy_modes (the root locus) compiles no
+    new one; and the rows equal those of one call after the other."""
+    jax.clear_caches()
+    rows = st.modal_tables(loads=("full",))
+    p = shimmy.ShimmyParams.for_load("full")
+    with compilations() as compiled:
+        modes = st.shimmy_modes(p, "integrated")
+        jax.block_until_ready(modes.eigenvalues)
+    assert not [c for c in compiled if "_modes" in c], compiled
+    methods = ("integrated", "classical")
+    expected = [r for m in methods for r in stability.mode_table(
+        st.shimmy_modes(p, m), shimmy.COORDINATES, st.SHIMMY_LABELS)]
+    got = [{k: v for k, v in r.items() if k not in ("load", "method")} for r in rows]
+    assert [r["method"] for r in rows] == [m for m in methods for _ in range(len(rows) // 2)]
+    assert got == expected
+
+
 def test_critical_speed_compiles_once_for_every_bracket():
     """A bracket given as Python floats (as the report and the notebook give it) is not a
     static argument: a second bracket reuses the compiled bisection, and both find the same
@@ -241,3 +260,18 @@ def test_report_lists_every_file_it_writes_and_announces_each_phase(tmp_path, ca
                                                                      range(1, 6)]
     assert all(line.startswith("memjax stability [") and line.endswith(" s)")
                for line in lines)
+
+
+def test_limit_cycle_runs_split_over_devices_keep_their_order():
+    """limit_cycle_amplitudes splits its runs into one padded chunk per device: each speed's
+    amplitude and status are those of its own run (here an odd count, so the last chunk is
+    padded, and a different start angle per speed, so that a misplaced run shows)."""
+    params = shimmy.ShimmyParams.for_load("full")
+    speeds, theta0 = np.array([12.0, 16.0, 20.0]), np.array([0.02, 0.05, 0.01])
+    r = st.limit_cycle_amplitudes(params, speeds, t1=2.0, theta0=theta0, window=1.0)
+    assert r["theta1"].shape == (3, 501) and r["ts"][0] == pytest.approx(1.0)
+    for i, (v, th) in enumerate(zip(speeds, theta0)):
+        ts, theta, status = st.straight_running(params.with_speed(v), t1=2.0, theta0=th,
+                                                save_from=1.0)
+        assert int(r["status"][i]) == int(status) == 0
+        np.testing.assert_allclose(r["theta1"][i], np.asarray(theta), rtol=1e-8, atol=1e-12)

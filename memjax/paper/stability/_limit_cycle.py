@@ -9,6 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from memjax.models import shimmy
+from memjax.studies.internal import side_by_side
 
 from ._shimmy import StraightRoad
 
@@ -92,7 +93,7 @@ def limit_cycle_amplitudes(params: shimmy.ShimmyParams, speeds, *, t1: float = 4
                            theta0=1e-3, window: float = 4.0, save_dt: float = 2e-3,
                            method: str = "integrated") -> dict:
     """Limit-cycle amplitude of the shimmy angle over speeds, from long simulations (one
-    compiled, vmapped program).
+    vmapped program, the runs split over the devices and run side by side).
 
     The amplitude is half the peak-to-peak value of ``θ1`` over the last `window` seconds; a
     run that is still growing or decaying there is flagged by the ratio of the first and
@@ -113,15 +114,28 @@ def limit_cycle_amplitudes(params: shimmy.ShimmyParams, speeds, *, t1: float = 4
     arrays; ``ts`` and ``theta1`` cover the last `window` only (the part that is saved).
     """
     speeds = np.asarray(speeds, float)
-    batch = jax.vmap(params.with_speed)(jnp.asarray(speeds))
-    theta0 = jnp.broadcast_to(jnp.asarray(theta0, float), speeds.shape)
-    ts, theta, status = _straight_batch(batch, t1, theta0, save_dt, method, t1 - window)
-    ts, theta = np.asarray(ts)[0], np.asarray(theta)  # the last `window` only
+    theta0 = np.broadcast_to(np.asarray(theta0, float), speeds.shape)
+    # One chunk of equal width per device (the last padded with copies of its last run), all
+    # through one traced program: traced here once, then compiled and run for each device
+    # side by side.
+    devices = jax.devices()[:len(speeds)]
+    width = -(-len(speeds) // len(devices))
+    pad = width * len(devices) - len(speeds)
+    chunks = [jax.device_put((jax.vmap(params.with_speed)(jnp.asarray(v)), jnp.asarray(th)), d)
+              for v, th, d in zip(np.split(np.append(speeds, [speeds[-1]] * pad), len(devices)),
+                                  np.split(np.append(theta0, [theta0[-1]] * pad), len(devices)),
+                                  devices)]
+    _straight_batch.lower(chunks[0][0], t1, chunks[0][1], save_dt, method, t1 - window)
+    runs = side_by_side([lambda c=c: _straight_batch(c[0], t1, c[1], save_dt, method,
+                                                     t1 - window) for c in chunks], place=False)
+    ts = np.asarray(runs[0][0])[0]  # the last `window` only
+    theta = np.concatenate([np.asarray(r[1]) for r in runs])[:len(speeds)]
+    status = np.concatenate([np.asarray(r[2]) for r in runs])[:len(speeds)]
     half = ts >= t1 - window / 2
     first = ~half
     amp = 0.5 * (theta.max(1) - theta.min(1))
     a1 = 0.5 * (theta[:, first].max(1) - theta[:, first].min(1))
     a2 = 0.5 * (theta[:, half].max(1) - theta[:, half].min(1))
     settled = np.abs(1.0 - a2 / np.maximum(a1, 1e-300)) < 0.02
-    return dict(speed=speeds, amplitude=amp, settled=settled, status=np.asarray(status),
+    return dict(speed=speeds, amplitude=amp, settled=settled, status=status,
                 ts=ts, theta1=theta)

@@ -9,7 +9,7 @@ import os
 import numpy as np
 
 from memjax.models import shimmy
-from memjax.studies.internal import Phases, save_figure, write_json, write_text
+from memjax.studies.internal import Phases, save_figure, side_by_side, write_json, write_text
 from memjax.studies.stability import mode_table, table_csv, table_markdown
 
 from ._critical import critical_speed, critical_speed_brackets
@@ -30,12 +30,14 @@ def modal_tables(base: shimmy.ShimmyParams | None = None, loads=tuple(shimmy.SPR
     """Modal table rows at the paper's loads and both methods (columns ``load``, ``method``
     and those of :func:`mode_table`)."""
     base = shimmy.ShimmyParams() if base is None else base
+    params = [base.with_load(shimmy.SPRUNG_MASS[load]) for load in loads]
+    # One compiled program per method, the methods side by side (each on its own core).
+    modes = side_by_side([lambda m=method: [shimmy_modes(p, m) for p in params]
+                          for method in methods])
     rows = []
-    for load in loads:
-        params = base.with_load(shimmy.SPRUNG_MASS[load])
-        for method in methods:
-            for row in mode_table(shimmy_modes(params, method), shimmy.COORDINATES,
-                                  SHIMMY_LABELS):
+    for i, load in enumerate(loads):
+        for j, method in enumerate(methods):
+            for row in mode_table(modes[j][i], shimmy.COORDINATES, SHIMMY_LABELS):
                 rows.append(dict(load=load, method=method, **row))
     return rows
 
@@ -205,10 +207,15 @@ def _limit_cycle(full, vc, path) -> dict:
     """Limit-cycle amplitudes above the full-load critical speed `vc`, and the check below it
     (``stability.json``'s ``limit_cycle``); plots ``limit_cycle.png``."""
     offsets = np.array(_ABOVE_VC)
-    # started near the cycle (0.03 rad), so that the slow runs close to v_c settle
-    res = limit_cycle_amplitudes(full, vc + offsets, t1=200.0, theta0=0.03, window=10.0)
     below = vc - np.array(_BELOW_VC)
-    big = limit_cycle_amplitudes(full, below, t1=200.0, theta0=0.1, window=10.0)
+    # One call for both sets (one program, its runs over both cores): above v_c started near
+    # the cycle (0.03 rad), so that the slow runs close to v_c settle; below it from 0.1 rad.
+    both = limit_cycle_amplitudes(
+        full, np.concatenate([vc + offsets, below]), t1=200.0, window=10.0,
+        theta0=np.concatenate([np.full(len(offsets), 0.03), np.full(len(below), 0.1)]))
+    n = len(offsets)
+    res = {k: v if k == "ts" else v[:n] for k, v in both.items()}
+    big = {k: v if k == "ts" else v[n:] for k, v in both.items()}
     exponent = np.polyfit(np.log(offsets[:3]), np.log(res["amplitude"][:3]), 1)[0]
     plot_limit_cycle(res, vc, path("limit_cycle.png"), "full", float(full.m_b))
     return dict(
