@@ -118,25 +118,6 @@ def test_shimmy_modes_compiles_once_for_defaults_and_set_values():
     assert not [c for c in compiled if "_modes" in c], compiled
 
 
-def test_modal_tables_side_by_side_leave_the_callers_program():
-    """The modal tables run their two methods side by side on two devices; the integrated
-    method's program is the caller's own, so a later shimmy_modes (the root locus) compiles no
-    new one; and the rows equal those of one call after the other."""
-    jax.clear_caches()
-    rows = st.modal_tables(loads=("full",))
-    p = shimmy.ShimmyParams.for_load("full")
-    with compilations() as compiled:
-        modes = st.shimmy_modes(p, "integrated")
-        jax.block_until_ready(modes.eigenvalues)
-    assert not [c for c in compiled if "_modes" in c], compiled
-    methods = ("integrated", "classical")
-    expected = [r for m in methods for r in stability.mode_table(
-        st.shimmy_modes(p, m), shimmy.COORDINATES, st.SHIMMY_LABELS)]
-    got = [{k: v for k, v in r.items() if k not in ("load", "method")} for r in rows]
-    assert [r["method"] for r in rows] == [m for m in methods for _ in range(len(rows) // 2)]
-    assert got == expected
-
-
 def test_critical_speed_compiles_once_for_every_bracket():
     """A bracket given as Python floats (as the report and the notebook give it) is not a
     static argument: a second bracket reuses the compiled bisection, and both find the same

@@ -9,7 +9,7 @@ import os
 import numpy as np
 
 from memjax.models import shimmy
-from memjax.studies.internal import Phases, save_figure, side_by_side, write_json, write_text
+from memjax.studies.internal import Phases, save_figure, write_json, write_text
 from memjax.studies.stability import mode_table, table_csv, table_markdown
 
 from ._critical import critical_speed, critical_speed_brackets
@@ -30,14 +30,12 @@ def modal_tables(base: shimmy.ShimmyParams | None = None, loads=tuple(shimmy.SPR
     """Modal table rows at the paper's loads and both methods (columns ``load``, ``method``
     and those of :func:`mode_table`)."""
     base = shimmy.ShimmyParams() if base is None else base
-    params = [base.with_load(shimmy.SPRUNG_MASS[load]) for load in loads]
-    # One compiled program per method, the methods side by side (each on its own core).
-    modes = side_by_side([lambda m=method: [shimmy_modes(p, m) for p in params]
-                          for method in methods])
     rows = []
-    for i, load in enumerate(loads):
-        for j, method in enumerate(methods):
-            for row in mode_table(modes[j][i], shimmy.COORDINATES, SHIMMY_LABELS):
+    for load in loads:
+        params = base.with_load(shimmy.SPRUNG_MASS[load])
+        for method in methods:
+            for row in mode_table(shimmy_modes(params, method), shimmy.COORDINATES,
+                                  SHIMMY_LABELS):
                 rows.append(dict(load=load, method=method, **row))
     return rows
 
