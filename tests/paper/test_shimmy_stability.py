@@ -241,18 +241,3 @@ def test_report_lists_every_file_it_writes_and_announces_each_phase(tmp_path, ca
                                                                      range(1, 6)]
     assert all(line.startswith("memjax stability [") and line.endswith(" s)")
                for line in lines)
-
-
-def test_limit_cycle_runs_split_over_devices_keep_their_order():
-    """limit_cycle_amplitudes splits its runs into one padded chunk per device: each speed's
-    amplitude and status are those of its own run (here an odd count, so the last chunk is
-    padded, and a different start angle per speed, so that a misplaced run shows)."""
-    params = shimmy.ShimmyParams.for_load("full")
-    speeds, theta0 = np.array([12.0, 16.0, 20.0]), np.array([0.02, 0.05, 0.01])
-    r = st.limit_cycle_amplitudes(params, speeds, t1=2.0, theta0=theta0, window=1.0)
-    assert r["theta1"].shape == (3, 501) and r["ts"][0] == pytest.approx(1.0)
-    for i, (v, th) in enumerate(zip(speeds, theta0)):
-        ts, theta, status = st.straight_running(params.with_speed(v), t1=2.0, theta0=th,
-                                                save_from=1.0)
-        assert int(r["status"][i]) == int(status) == 0
-        np.testing.assert_allclose(r["theta1"][i], np.asarray(theta), rtol=1e-8, atol=1e-12)

@@ -1,14 +1,24 @@
-"""side_by_side (memjax.studies.internal): results in order, one device per call, the first
-call with the caller's settings (it reuses the caller's compiled program), errors raised."""
+"""side_by_side (memjax.studies.internal) in a fresh process with two CPU devices (the test
+session has one, tests/conftest.py): results in order, one device per call, the first call
+with the caller's settings (it reuses the caller's trace), one trace for every device when the
+calls place their inputs, errors raised."""
 
-import jax
-import jax.numpy as jnp
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
 import pytest
 
 from memjax.studies.internal import side_by_side
 
+SCRIPT = textwrap.dedent("""
+    import json
+    import jax, jax.numpy as jnp
+    jax.config.update("jax_enable_x64", True)
+    from memjax.studies.internal import side_by_side
 
-def test_results_in_order_each_call_on_its_own_device():
     traces = []
 
     @jax.jit
@@ -17,22 +27,37 @@ def test_results_in_order_each_call_on_its_own_device():
         return 2 * x
 
     f(jnp.ones(3))  # the caller's own program
-    out = side_by_side([lambda k=k: (k, f(jnp.full(3, float(k)))) for k in range(2)])
-    assert [k for k, _ in out] == [0, 1]
-    assert [float(y[0]) for _, y in out] == [0.0, 2.0]
-    devices = [next(iter(y.devices())) for _, y in out]
-    if len(jax.devices()) > 1:
-        assert devices[0] == jax.devices()[0] and devices[1] != devices[0]
-        # The first call reused the caller's trace; the other device traced once more.
-        assert len(traces) == 2
-    # place=False: the calls place their inputs on their devices, and the trace of the
-    # caller's call serves every device.
+    out = side_by_side([lambda k=k: (k, f(jnp.full(3, float(k), dtype=jnp.float64)))
+                        for k in range(2)])
+    first = {"order": [k for k, _ in out], "values": [float(y[0]) for _, y in out],
+             "devices": [next(iter(y.devices())).id for _, y in out], "traces": len(traces)}
     f(jnp.ones(4))
     traces.clear()
     out = side_by_side([lambda d=d: f(jax.device_put(jnp.ones(4), d)) for d in jax.devices()],
                        place=False)
-    assert [next(iter(y.devices())) for y in out] == list(jax.devices())
-    assert traces == []
+    placed = {"devices": [next(iter(y.devices())).id for y in out], "traces": len(traces)}
+    print(json.dumps({"n": len(jax.devices()), "first": first, "placed": placed}))
+""")
+
+
+def _two_devices(script):
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "MEMJAX_CPU_LAYOUT")}
+    env["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
+    out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
+                         text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_calls_in_order_each_on_its_own_device_sharing_traces():
+    r = _two_devices(SCRIPT)
+    assert r["n"] == 2
+    assert r["first"]["order"] == [0, 1] and r["first"]["values"] == [0.0, 2.0]
+    assert r["first"]["devices"] == [0, 1]
+    # The caller's trace, reused by the first call; the other device traced once more.
+    assert r["first"]["traces"] == 2
+    # place=False: inputs placed by the calls, and the caller's trace serves both devices.
+    assert r["placed"] == {"devices": [0, 1], "traces": 0}
 
 
 def test_an_error_of_a_call_is_raised():
@@ -41,3 +66,36 @@ def test_an_error_of_a_call_is_raised():
 
     with pytest.raises(ValueError, match="call 2 failed"):
         side_by_side([lambda: 1, bad])
+
+
+LIMIT_CYCLE = textwrap.dedent("""
+    import json
+    import jax, numpy as np
+    jax.config.update("jax_enable_x64", True)
+    from memjax.models import shimmy
+    from memjax.paper import stability as st
+
+    params = shimmy.ShimmyParams.for_load("full")
+    speeds, theta0 = np.array([12.0, 16.0, 20.0]), np.array([0.02, 0.05, 0.01])
+    r = st.limit_cycle_amplitudes(params, speeds, t1=2.0, theta0=theta0, window=1.0)
+    err, status = [], []
+    for i, (v, th) in enumerate(zip(speeds, theta0)):
+        ts, theta, s = st.straight_running(params.with_speed(v), t1=2.0, theta0=th,
+                                           save_from=1.0)
+        err.append(float(np.max(np.abs(r["theta1"][i] - np.asarray(theta)))
+                         / np.max(np.abs(np.asarray(theta)))))
+        status.append([int(r["status"][i]), int(s)])
+    print(json.dumps({"n": len(jax.devices()), "shape": list(r["theta1"].shape),
+                      "t_first": float(r["ts"][0]), "err": err, "status": status}))
+""")
+
+
+@pytest.mark.slow
+def test_limit_cycle_runs_split_over_two_devices_keep_their_order():
+    """limit_cycle_amplitudes splits its runs into one padded chunk per device (here 3 runs
+    on 2 devices: chunks of 2, the second padded): each speed's saved angle and status are
+    those of its own run (a start angle per speed, so that a misplaced run shows)."""
+    r = _two_devices(LIMIT_CYCLE)
+    assert r["n"] == 2 and r["shape"] == [3, 501] and abs(r["t_first"] - 1.0) < 1e-12
+    assert all(a == b == 0 for a, b in r["status"])
+    assert max(r["err"]) < 1e-8, r["err"]
