@@ -1,4 +1,4 @@
-"""``gather``, ``scatter`` and ``iota`` replayed in NumPy on integer arrays, at trace time.
+"""``gather``, ``scatter``, ``dynamic_slice`` and ``iota`` replayed in NumPy, at trace time.
 
 The element-wise batch (:mod:`._elementwise_rules`) moves elements with constant indices by
 applying the data-movement primitive to the *positions* of the elements. Bound eagerly, each
@@ -26,6 +26,19 @@ def _mode(mode):
     return lax.GatherScatterMode.from_any(mode) if mode is not None else None
 
 
+def _fitted(start, shape, sizes, mode):
+    """Window starts made to fit (``sizes`` inside ``shape``): clamped under a clamping mode,
+    as XLA does, or ``None`` under ``FILL_OR_DROP`` when one does not fit."""
+    fitted = []
+    for s, n, size in zip(start, shape, sizes):
+        if mode in _CLAMPED:
+            s = min(max(s, 0), n - size)
+        elif not 0 <= s <= n - size:
+            return None
+        fitted.append(s)
+    return fitted
+
+
 def iota_positions(params) -> np.ndarray:
     """``lax.iota`` (``broadcasted_iota``) in NumPy: ``params`` of an ``iota`` equation."""
     shape, dim = tuple(params["shape"]), int(params["dimension"])
@@ -38,7 +51,7 @@ def dynamic_slice_positions(params, operand, *starts) -> np.ndarray:
     """``lax.dynamic_slice`` in NumPy (starts clamped so that the slice fits, as XLA does)."""
     operand = np.asarray(operand)
     sizes = tuple(int(n) for n in params["slice_sizes"])
-    begin = [min(max(int(s), 0), d - n) for s, d, n in zip(starts, operand.shape, sizes)]
+    begin = _fitted([int(s) for s in starts], operand.shape, sizes, lax.GatherScatterMode.CLIP)
     return operand[tuple(slice(b, b + n) for b, n in zip(begin, sizes))].copy()
 
 
@@ -70,12 +83,9 @@ def gather_positions(params, operand, indices) -> np.ndarray | None:
             start[d] = int(indices[b][k])
         for d, j in zip(dn.operand_batching_dims, dn.start_indices_batching_dims):
             start[d] = b[j]
-        for d in range(rank):
-            hi = operand.shape[d] - sizes[d]
-            if mode in _CLAMPED:
-                start[d] = min(max(start[d], 0), hi)
-            elif not 0 <= start[d] <= hi:
-                return None
+        start = _fitted(start, operand.shape, sizes, mode)
+        if start is None:
+            return None
         window = operand[tuple(slice(s, s + n) for s, n in zip(start, sizes))]
         window = window.reshape([sizes[d] for d in kept])
         target = [slice(None)] * out_rank
@@ -110,12 +120,9 @@ def scatter_positions(params, operand, indices, updates) -> np.ndarray | None:
             start[d] = int(vector[k])
         for d, j in zip(dn.operand_batching_dims, dn.scatter_indices_batching_dims):
             start[d] = u[j]
-        for d in range(rank):
-            hi = operand.shape[d] - window_size[d]
-            if mode in _CLAMPED:
-                start[d] = min(max(start[d], 0), hi)
-            elif not 0 <= start[d] <= hi:
-                return None
+        start = _fitted(start, operand.shape, window_size, mode)
+        if start is None:
+            return None
         source = [slice(None)] * updates.ndim
         for i, v in zip(scatter_dims, u):
             source[i] = v

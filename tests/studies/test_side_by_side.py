@@ -1,7 +1,6 @@
 """side_by_side (memjax.studies.internal) in a fresh process with two CPU devices (the test
-session has one, tests/conftest.py): results in order, one device per call, the first call
-with the caller's settings (it reuses the caller's trace), one trace for every device when the
-calls place their inputs, errors raised."""
+session has one, tests/conftest.py): results in order, each call on the device its inputs
+were placed on, the caller's trace serving every device, errors raised."""
 
 import json
 import os
@@ -26,17 +25,11 @@ SCRIPT = textwrap.dedent("""
         traces.append(1)  # runs once per trace
         return 2 * x
 
-    f(jnp.ones(3))  # the caller's own program
-    out = side_by_side([lambda k=k: (k, f(jnp.full(3, float(k), dtype=jnp.float64)))
-                        for k in range(2)])
-    first = {"order": [k for k, _ in out], "values": [float(y[0]) for _, y in out],
-             "devices": [next(iter(y.devices())).id for _, y in out], "traces": len(traces)}
     f(jnp.ones(4))
     traces.clear()
-    out = side_by_side([lambda d=d: f(jax.device_put(jnp.ones(4), d)) for d in jax.devices()],
-                       place=False)
+    out = side_by_side([lambda d=d: f(jax.device_put(jnp.ones(4), d)) for d in jax.devices()])
     placed = {"devices": [next(iter(y.devices())).id for y in out], "traces": len(traces)}
-    print(json.dumps({"n": len(jax.devices()), "first": first, "placed": placed}))
+    print(json.dumps({"n": len(jax.devices()), "placed": placed}))
 """)
 
 
@@ -52,11 +45,7 @@ def _two_devices(script):
 def test_calls_in_order_each_on_its_own_device_sharing_traces():
     r = _two_devices(SCRIPT)
     assert r["n"] == 2
-    assert r["first"]["order"] == [0, 1] and r["first"]["values"] == [0.0, 2.0]
-    assert r["first"]["devices"] == [0, 1]
-    # The caller's trace, reused by the first call; the other device traced once more.
-    assert r["first"]["traces"] == 2
-    # place=False: inputs placed by the calls, and the caller's trace serves both devices.
+    # Inputs placed by the calls, on both devices, in order; the caller's trace serves both.
     assert r["placed"] == {"devices": [0, 1], "traces": 0}
 
 

@@ -127,7 +127,7 @@ def limit_cycle_amplitudes(params: shimmy.ShimmyParams, speeds, *, t1: float = 4
                                   devices)]
     _straight_batch.lower(chunks[0][0], t1, chunks[0][1], save_dt, method, t1 - window)
     runs = side_by_side([lambda c=c: _straight_batch(c[0], t1, c[1], save_dt, method,
-                                                     t1 - window) for c in chunks], place=False)
+                                                     t1 - window) for c in chunks])
     ts = np.asarray(runs[0][0])[0]  # the last `window` only
     theta = np.concatenate([np.asarray(r[1]) for r in runs])[:len(speeds)]
     status = np.concatenate([np.asarray(r[2]) for r in runs])[:len(speeds)]
