@@ -13,4 +13,3 @@ from ._progress import tqdm as tqdm
 from ._sensitivity import AUTO_FORWARD_MAX as AUTO_FORWARD_MAX
 from ._sensitivity import adjoint_for as adjoint_for
 from ._sensitivity import resolve_mode as resolve_mode
-from ._side_by_side import side_by_side as side_by_side

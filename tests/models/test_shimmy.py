@@ -367,6 +367,21 @@ def test_relative_error_and_paper_tables():
     assert memjax.models.shimmy.SPRUNG_MASS == {"none": 600.0, "half": 780.0, "full": 960.0}
 
 
+def test_relative_error_of_numbers_on_the_host_matches_jax():
+    """Python and NumPy numbers are compared on the host (no JAX array, so no program
+    compiled), to the same value as JAX arrays (IEEE division either way), with inf and NaN
+    where the integrated value is zero."""
+    import numpy as np
+
+    pairs = [(11.7546, 9.4783), (0.3, 0.0), (0.0, 0.0), (-2.5, 4.0)]
+    expected = [abs(11.7546 - 9.4783) / 9.4783, np.inf, np.nan, 6.5 / 4.0]
+    got = [relative_error(c, i) for c, i in pairs]
+    assert not any(isinstance(g, jax.Array) for g in got)
+    np.testing.assert_array_equal(np.array(got, float), np.array(expected))
+    traced = [relative_error(jnp.asarray(c), jnp.asarray(i)) for c, i in pairs]
+    np.testing.assert_array_equal(np.array(got, float), np.array(traced, float))
+
+
 def test_input_checks():
     """Mismatched speeds and a horizon off the road grid are refused before any compilation."""
     params = ShimmyParams(v=20.0)

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ...engine import Solution, masked_ptp, masked_rms
 from ._model import THR, ZB, ZW1, ZW2, integrated_system, spring_deflections, strokes
@@ -128,7 +129,12 @@ def indicator_values(sol: Solution, params, road, statistic: str = "ptp", window
 
 def relative_error(classical, integrated):
     """``|classical − integrated| / |integrated|`` (the "absolute value of error" of Tables 4-5,
-    with the integrated method as the accurate value)."""
+    with the integrated method as the accurate value). Values that are not JAX arrays (Python
+    or NumPy numbers) are compared in NumPy: eager ``jax.numpy`` would compile a program."""
+    if not any(isinstance(a, jax.Array) for a in (classical, integrated)):
+        classical, integrated = np.asarray(classical, float), np.asarray(integrated, float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.abs(classical - integrated) / np.abs(integrated)
     return jnp.abs(classical - integrated) / jnp.abs(integrated)
 
 

@@ -6,7 +6,8 @@
   :func:`stability_map`: the shimmy model about straight running (:class:`StraightRoad`).
 - :func:`critical_speed` (optimistix bisection, implicit gradient),
   :func:`critical_speed_brackets`.
-- :func:`straight_running`, :func:`growth_and_frequency`, :func:`limit_cycle_amplitudes`.
+- :func:`straight_running`, :func:`growth_and_frequency`, :func:`limit_cycle_amplitudes`
+  (and :func:`compile_limit_cycle`, its program compiled before the speeds are known).
 - :func:`fit_parallel_damper`, :func:`damped_reproduction`, :func:`damped_report`: the
   parallel-damper variant (``ShimmyParams.c_p``) fitted to Table 5, and Tables 4-5 with it,
   run by the reproduction's batched cases (:func:`memjax.paper.reproduction.run_method`).
@@ -20,6 +21,7 @@ from ._damped import damped_reproduction as damped_reproduction
 from ._damped import fit_parallel_damper as fit_parallel_damper
 from ._damped import random_rms as random_rms
 from ._damped import random_rms_seeds as random_rms_seeds
+from ._limit_cycle import compile_limit_cycle as compile_limit_cycle
 from ._limit_cycle import growth_and_frequency as growth_and_frequency
 from ._limit_cycle import limit_cycle_amplitudes as limit_cycle_amplitudes
 from ._limit_cycle import straight_running as straight_running

@@ -7,9 +7,9 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from memjax.models import shimmy
-from memjax.studies.internal import side_by_side
 
 from ._shimmy import StraightRoad
 
@@ -49,10 +49,20 @@ def straight_running(params: shimmy.ShimmyParams, *, t1: float, theta0=1e-3,
 
 
 @eqx.filter_jit
-def _straight_batch(params, t1, theta0, save_dt, method, save_from):
-    return jax.vmap(lambda p, th: straight_running(p, t1=t1, theta0=th, save_dt=save_dt,
-                                                   method=method, save_from=save_from)
-                    )(params, theta0)
+def _straight_sharded(params, theta0, t1, save_dt, method, save_from, mesh):
+    """`straight_running` over a batch whose leading axis is split evenly over the devices of
+    `mesh`: each device runs its own part under ``jax.vmap`` in its own loop (no exchange
+    between the devices), and the program is compiled once for all of them."""
+    dynamic, static = eqx.partition(params, eqx.is_array)
+
+    def local(dynamic, theta0):
+        return jax.vmap(lambda p, th: straight_running(
+            p, t1=t1, theta0=th, save_dt=save_dt, method=method, save_from=save_from)
+        )(eqx.combine(dynamic, static), theta0)
+
+    split = PartitionSpec("runs")
+    return jax.shard_map(local, mesh=mesh, in_specs=(split, split), out_specs=split,
+                         check_vma=False)(dynamic, theta0)
 
 
 def _peaks(y):
@@ -93,7 +103,8 @@ def limit_cycle_amplitudes(params: shimmy.ShimmyParams, speeds, *, t1: float = 4
                            theta0=1e-3, window: float = 4.0, save_dt: float = 2e-3,
                            method: str = "integrated") -> dict:
     """Limit-cycle amplitude of the shimmy angle over speeds, from long simulations (one
-    vmapped program, the runs split over the devices and run side by side).
+    program, compiled once, the runs split evenly over the devices, each device running its
+    part in its own loop).
 
     The amplitude is half the peak-to-peak value of ``θ1`` over the last `window` seconds; a
     run that is still growing or decaying there is flagged by the ratio of the first and
@@ -115,22 +126,10 @@ def limit_cycle_amplitudes(params: shimmy.ShimmyParams, speeds, *, t1: float = 4
     """
     speeds = np.asarray(speeds, float)
     theta0 = np.broadcast_to(np.asarray(theta0, float), speeds.shape)
-    # One chunk of equal width per device (the last padded with copies of its last run), all
-    # through one traced program: traced here once, then compiled and run for each device
-    # side by side.
-    devices = jax.devices()[:len(speeds)]
-    width = -(-len(speeds) // len(devices))
-    pad = width * len(devices) - len(speeds)
-    chunks = [jax.device_put((jax.vmap(params.with_speed)(jnp.asarray(v)), jnp.asarray(th)), d)
-              for v, th, d in zip(np.split(np.append(speeds, [speeds[-1]] * pad), len(devices)),
-                                  np.split(np.append(theta0, [theta0[-1]] * pad), len(devices)),
-                                  devices)]
-    _straight_batch.lower(chunks[0][0], t1, chunks[0][1], save_dt, method, t1 - window)
-    runs = side_by_side([lambda c=c: _straight_batch(c[0], t1, c[1], save_dt, method,
-                                                     t1 - window) for c in chunks])
-    ts = np.asarray(runs[0][0])[0]  # the last `window` only
-    theta = np.concatenate([np.asarray(r[1]) for r in runs])[:len(speeds)]
-    status = np.concatenate([np.asarray(r[2]) for r in runs])[:len(speeds)]
+    batch, start, mesh = _placed(params, speeds, theta0)
+    ts, theta, status = _straight_sharded(batch, start, t1, save_dt, method, t1 - window, mesh)
+    ts = np.asarray(ts)[0]  # the last `window` only
+    theta, status = np.asarray(theta)[:len(speeds)], np.asarray(status)[:len(speeds)]
     half = ts >= t1 - window / 2
     first = ~half
     amp = 0.5 * (theta.max(1) - theta.min(1))
@@ -139,3 +138,34 @@ def limit_cycle_amplitudes(params: shimmy.ShimmyParams, speeds, *, t1: float = 4
     settled = np.abs(1.0 - a2 / np.maximum(a1, 1e-300)) < 0.02
     return dict(speed=speeds, amplitude=amp, settled=settled, status=status,
                 ts=ts, theta1=theta)
+
+
+def _placed(params, speeds, theta0):
+    """The runs' batched parameters and start angles, padded with copies of the last run to a
+    multiple of the number of devices and split evenly over them, and the devices' mesh."""
+    devices = jax.devices()[:len(speeds)]
+    pad = -len(speeds) % len(devices)
+    mesh = Mesh(np.array(devices), ("runs",))
+    batch = jax.vmap(params.with_speed)(jnp.asarray(np.append(speeds, [speeds[-1]] * pad)))
+    start = jnp.asarray(np.append(theta0, [theta0[-1]] * pad))
+    return (*jax.device_put((batch, start), NamedSharding(mesh, PartitionSpec("runs"))), mesh)
+
+
+def compile_limit_cycle(params: shimmy.ShimmyParams, n_runs: int, *, t1: float = 40.0,
+                        window: float = 4.0, save_dt: float = 2e-3,
+                        method: str = "integrated") -> None:
+    """Compile the program of :func:`limit_cycle_amplitudes` for `n_runs` speeds, before the
+    speeds are known.
+
+    The program depends on the number of runs, not on their speeds or start angles, so
+    a later ``limit_cycle_amplitudes(params, speeds, ...)`` with ``len(speeds) == n_runs`` and
+    the same `t1`, `window`, `save_dt` and `method` (and `params` of the same structure)
+    compiles nothing. Meant to be called from a thread while other work runs (what
+    ``memjax stability`` does while its other phases use one core).
+    """
+    n_runs = int(n_runs)
+    if n_runs < 1:
+        raise ValueError(f"n_runs must be an integer >= 1 (got {n_runs})")
+    batch, start, mesh = _placed(params, np.full(n_runs, float(np.asarray(params.v))),
+                                 np.zeros(n_runs))
+    _straight_sharded.lower(batch, start, t1, save_dt, method, t1 - window, mesh).compile()

@@ -5,6 +5,7 @@ limit-cycle amplitudes (what ``memjax stability`` writes)."""
 from __future__ import annotations
 
 import os
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -13,7 +14,7 @@ from memjax.studies.internal import Phases, save_figure, write_json, write_text
 from memjax.studies.stability import mode_table, table_csv, table_markdown
 
 from ._critical import critical_speed, critical_speed_brackets
-from ._limit_cycle import limit_cycle_amplitudes
+from ._limit_cycle import compile_limit_cycle, limit_cycle_amplitudes
 from ._shimmy import (
     SHIMMY_LABELS,
     STEERING,
@@ -138,6 +139,12 @@ def stability_report(out: str, *, base: shimmy.ShimmyParams | None = None,
     stable), ``sprung_mass_kg`` (per load), ``least_damped``, ``limit_cycle`` (if run) and
     ``files`` (the names of the files written into `out`, in order). Every file is written
     atomically.
+
+    Phases 1-4 (modal tables, maps, root locus) run one after the other and use one core;
+    beside them, from a second thread, the limit cycle's program is compiled and the
+    critical speeds found (the same programs on the same device as one after the other, so
+    the files are the same). The critical-speed and limit-cycle phases then report the time
+    the study waited for them.
     """
     os.makedirs(out, exist_ok=True)
     base = shimmy.ShimmyParams() if base is None else base
@@ -148,57 +155,76 @@ def stability_report(out: str, *, base: shimmy.ShimmyParams | None = None,
         return os.path.join(out, name)
 
     phases = Phases("memjax stability", 6 if limit_cycle else 5, progress)
-    with phases("modal tables (3 loads x 2 methods)"):
-        rows = modal_tables(base)
-        write_text(path("modal_table.csv"), table_csv(rows))
-        write_text(path("modal_table.md"), table_markdown(rows, extra=("load", "method")))
-    speeds = np.linspace(v_min, v_max, n_speeds)
-    loads = np.linspace(shimmy.SPRUNG_MASS["none"], shimmy.SPRUNG_MASS["full"], n_values)
-    with phases(f"stability map, speed x load ({n_speeds} x {n_values})"):
-        m = stability_map(base, speeds, loads)
-        plot_map(m, "sprung mass m_b [kg]", 1.0, path("stability_map_load.png"),
-                 "speed × load (black: critical speed)")
     full = base.with_load(shimmy.SPRUNG_MASS["full"])
-    with phases(f"stability map, speed x trail ({n_speeds} x {n_values})"):
-        trails = np.linspace(0.02, 0.12, n_values)
-        mt = stability_map(full, speeds, trails, setter=shimmy.ShimmyParams.with_trail)
-        plot_map(mt, "pneumatic trail e [mm]", 1e3, path("stability_map_trail.png"),
-                 "speed × trail, full load (black: critical speed)")
-    with phases("root locus (60 speeds)"):
-        plot_root_locus(full, np.linspace(v_min, v_max, 60), path("root_locus.png"))
-    summary = dict(v_range=[v_min, v_max], critical_speeds={}, stable_at_v_min={},
-                   sprung_mass_kg=dict(shimmy.SPRUNG_MASS), least_damped={})
-    with phases("critical speeds (3 loads)"):
-        for load, mass in shimmy.SPRUNG_MASS.items():
-            p = base.with_load(mass)
-            crossings = []
-            for lo, hi, kind in critical_speed_brackets(p, speeds):
-                crossings.append(dict(kind=kind, speed=float(critical_speed(p, lo, hi))))
-            summary["critical_speeds"][load] = crossings
-            summary["stable_at_v_min"][load] = bool(
-                steering_abscissa(p.with_speed(v_min)) < 0)
-            column = int(np.argmin(np.abs(loads - mass)))
-            summary["least_damped"][load] = dict(
-                max_steering_abscissa=float(np.max(m.steering_abscissa[:, column])),
-                min_steering_damping=float(np.min(m.steering_damping[:, column])),
-                at_speed=float(speeds[int(np.argmax(m.steering_abscissa[:, column]))]))
-    loss = [c["speed"] for c in summary["critical_speeds"]["full"] if c["kind"] == "loss"]
-    if limit_cycle:
-        runs = len(_ABOVE_VC) + len(_BELOW_VC)
-        name = (f"limit cycle ({runs} runs of 200 s, full load)" if loss
-                else "limit cycle: none (no critical speed at full load)")
-        with phases(name):
-            if loss:
-                summary["limit_cycle"] = _limit_cycle(full, loss[0], path)
+    runs = len(_ABOVE_VC) + len(_BELOW_VC)
+    speeds = np.linspace(v_min, v_max, n_speeds)
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        # Beside phases 1-4, which use one core: the limit cycle's compilation (its program
+        # depends on the number of runs, not on the critical speed that sets their speeds; if
+        # the full load has no critical speed, it goes unused), then the critical speeds.
+        warm_up = pool.submit(compile_limit_cycle, full, runs, t1=_LIMIT_T1,
+                              window=_LIMIT_WINDOW) if limit_cycle else None
+        critical = pool.submit(_critical_speeds, base, speeds, v_min)
+        with phases("modal tables (3 loads x 2 methods)"):
+            rows = modal_tables(base)
+            write_text(path("modal_table.csv"), table_csv(rows))
+            write_text(path("modal_table.md"), table_markdown(rows, extra=("load", "method")))
+        loads = np.linspace(shimmy.SPRUNG_MASS["none"], shimmy.SPRUNG_MASS["full"], n_values)
+        with phases(f"stability map, speed x load ({n_speeds} x {n_values})"):
+            m = stability_map(base, speeds, loads)
+            plot_map(m, "sprung mass m_b [kg]", 1.0, path("stability_map_load.png"),
+                     "speed × load (black: critical speed)")
+        with phases(f"stability map, speed x trail ({n_speeds} x {n_values})"):
+            trails = np.linspace(0.02, 0.12, n_values)
+            mt = stability_map(full, speeds, trails, setter=shimmy.ShimmyParams.with_trail)
+            plot_map(mt, "pneumatic trail e [mm]", 1e3, path("stability_map_trail.png"),
+                     "speed × trail, full load (black: critical speed)")
+        with phases("root locus (60 speeds)"):
+            plot_root_locus(full, np.linspace(v_min, v_max, 60), path("root_locus.png"))
+        with phases("critical speeds (3 loads)"):
+            summary = dict(v_range=[v_min, v_max], **critical.result(),
+                           sprung_mass_kg=dict(shimmy.SPRUNG_MASS), least_damped={})
+            abscissa, damping = np.asarray(m.steering_abscissa), np.asarray(m.steering_damping)
+            for load, mass in shimmy.SPRUNG_MASS.items():
+                column = int(np.argmin(np.abs(loads - mass)))
+                summary["least_damped"][load] = dict(
+                    max_steering_abscissa=float(np.max(abscissa[:, column])),
+                    min_steering_damping=float(np.min(damping[:, column])),
+                    at_speed=float(speeds[int(np.argmax(abscissa[:, column]))]))
+        loss = [c["speed"] for c in summary["critical_speeds"]["full"] if c["kind"] == "loss"]
+        if limit_cycle:
+            name = (f"limit cycle ({runs} runs of {_LIMIT_T1:.0f} s, full load)" if loss
+                    else "limit cycle: none (no critical speed at full load)")
+            with phases(name):
+                # A failed compilation fails again, and is raised, in the runs themselves.
+                warm_up.exception()
+                if loss:
+                    summary["limit_cycle"] = _limit_cycle(full, loss[0], path)
     summary["files"] = files
     write_json(path("stability.json"), summary)
     return summary
+
+
+def _critical_speeds(base, speeds, v_min) -> dict:
+    """``stability.json``'s ``critical_speeds`` (per load, the crossings of the speed grid
+    refined by :func:`critical_speed`) and ``stable_at_v_min``."""
+    out = dict(critical_speeds={}, stable_at_v_min={})
+    for load, mass in shimmy.SPRUNG_MASS.items():
+        p = base.with_load(mass)
+        out["critical_speeds"][load] = [
+            dict(kind=kind, speed=float(critical_speed(p, lo, hi)))
+            for lo, hi, kind in critical_speed_brackets(p, speeds)]
+        out["stable_at_v_min"][load] = bool(steering_abscissa(p.with_speed(v_min)) < 0)
+    return out
 
 
 #: Offsets from the critical speed [m/s] of the limit-cycle runs above it and of the check
 #: below it (no large cycle there).
 _ABOVE_VC = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
 _BELOW_VC = (0.25, 0.5, 1.0, 2.0)
+#: Length of each limit-cycle run and the window its amplitude is read from [s].
+_LIMIT_T1 = 200.0
+_LIMIT_WINDOW = 10.0
 
 
 def _limit_cycle(full, vc, path) -> dict:
@@ -209,7 +235,7 @@ def _limit_cycle(full, vc, path) -> dict:
     # One call for both sets (one program, its runs over both cores): above v_c started near
     # the cycle (0.03 rad), so that the slow runs close to v_c settle; below it from 0.1 rad.
     both = limit_cycle_amplitudes(
-        full, np.concatenate([vc + offsets, below]), t1=200.0, window=10.0,
+        full, np.concatenate([vc + offsets, below]), t1=_LIMIT_T1, window=_LIMIT_WINDOW,
         theta0=np.concatenate([np.full(len(offsets), 0.03), np.full(len(below), 0.1)]))
     n = len(offsets)
     res = {k: v if k == "ts" else v[:n] for k, v in both.items()}

@@ -23,6 +23,7 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 from memjax.models import shimmy
@@ -115,7 +116,13 @@ def steering_abscissa(params: shimmy.ShimmyParams, method: str = "integrated"):
     """Largest real part [1/s] of the steering (shimmy) modes at ``params.v``: negative while
     straight running is stable against shimmy, zero at the Hopf point. Differentiable in
     `params`."""
-    return family_abscissa(shimmy_modes(params, method), STEERING)
+    return _steering(shimmy_modes(params, method))
+
+
+@jax.jit
+def _steering(modes):
+    # One small program: evaluated eagerly, each operation would compile its own.
+    return family_abscissa(modes, STEERING)
 
 
 class StabilityMap(eqx.Module):
@@ -175,12 +182,19 @@ def stability_map(params: shimmy.ShimmyParams, speeds, values,
 
     A :class:`StabilityMap`.
     """
-    speeds, values = jnp.asarray(speeds, float), jnp.asarray(values, float)
-    grid_v, grid_x = (g.ravel() for g in jnp.meshgrid(speeds, values, indexing="ij"))
+    # Concrete grids are laid out on the host (eager jax.numpy would compile a program per
+    # operation); under a trace (e.g. inside jax.jit) with jax.numpy.
+    traced = any(isinstance(a, jax.core.Tracer) for a in jax.tree.leaves((params, speeds,
+                                                                          values)))
+    xp = jnp if traced else np
+    speeds, values = xp.asarray(speeds, float), xp.asarray(values, float)
+    grid_v, grid_x = (g.ravel() for g in xp.meshgrid(speeds, values, indexing="ij"))
     batch = _grid_params(params, grid_v, grid_x, setter)
     out = _map(batch)
     shape = (speeds.shape[0], values.shape[0])
-    return StabilityMap(speeds, values, *(o.reshape(shape) for o in out))
+    put = jnp.asarray if traced else jax.device_put
+    return StabilityMap(put(speeds), put(values), *(put(xp.asarray(o).reshape(shape))
+                                                    for o in out))
 
 
 @eqx.filter_jit

@@ -132,6 +132,8 @@ def mode_table(modes: Modes, names: tuple[str, ...],
     labels = dict(labels or {})
     lam = np.asarray(modes.eigenvalues)
     shapes, shares = np.asarray(modes.shapes), np.asarray(modes.shares)
+    natural, damped = np.asarray(modes.natural_frequency), np.asarray(modes.damped_frequency)
+    damping = np.asarray(modes.damping_ratio)
     rows = []
     for k, value in enumerate(lam):
         if pairs_once and value.imag < 0:
@@ -148,10 +150,9 @@ def mode_table(modes: Modes, names: tuple[str, ...],
             mode=mode, dominant=names[dom],
             share=float(shares[dom, k]), eigenvalue_real=float(value.real),
             eigenvalue_imag=float(value.imag),
-            natural_frequency_hz=(float(modes.natural_frequency[k])
-                                  if kind == "oscillatory" else None),
-            damped_frequency_hz=float(modes.damped_frequency[k]),
-            damping_ratio=float(modes.damping_ratio[k]), kind=kind))
+            natural_frequency_hz=float(natural[k]) if kind == "oscillatory" else None,
+            damped_frequency_hz=float(damped[k]), damping_ratio=float(damping[k]),
+            kind=kind))
     return rows
 
 
