@@ -1,6 +1,6 @@
 """What users run, timed as they run it: the README's sweep, the command line, the layouts.
 
-    python benchmarks/studies.py            # the full set (about 15 minutes on 2 cores)
+    python benchmarks/studies.py            # the full set (about 22 minutes on 2 cores)
     python benchmarks/studies.py --quick    # a smoke version (small sweep, reproduce(quick=True))
 
 Writes ``studies.json`` beside this script (``--out`` to change). Every figure is a whole
@@ -18,11 +18,14 @@ process or a public function, measured in one run of this script, one after the 
   XLA CPU device).
 - ``reproduce_wall_s``, ``reproduce_warm_wall_s``: ``memjax reproduce`` as a process, with an
   empty compilation cache and then again with the cache the first run left;
-  ``calibrate_wall_s``: ``memjax calibrate --steps 60``; ``reproduce_quick_wall_s``:
+  ``calibrate_wall_s``: ``memjax calibrate --steps 60``; ``stability_wall_s``: ``memjax
+  stability`` (its defaults: 64 × 64 maps and the limit cycle). The three cold figures are
+  the medians of :data:`ROUNDS` rounds (``runs`` has every run), each round running every
+  command once with empty caches, so that a slow spell of the shared machine (it moves a
+  figure by up to a third) affects all commands alike. ``reproduce_quick_wall_s``:
   ``memjax.paper.reproduction.reproduce(quick=True)`` (2 s horizons, one road seed) in a fresh
   process with an empty cache, and ``quick_over_full`` its ratio to the full run (the measure
-  by which the command's ``--quick`` was removed); ``stability_wall_s``: ``memjax stability``
-  (its defaults: 64 × 64 maps and the limit cycle) with an empty cache. ``targets`` holds
+  by which the command's ``--quick`` was removed). ``targets`` holds
   the wall times the project aims at on the 2-core machine (reproduce ≤ 30 s cold, calibrate
   ≤ 45 s, stability ≤ 30 s, a quick run at most a third of the full run) and whether this run
   met each.
@@ -44,6 +47,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 HERE = Path(__file__).resolve().parent
 
@@ -184,30 +189,45 @@ TARGETS = {"reproduce_wall_s": 30.0, "calibrate_wall_s": 45.0, "stability_wall_s
            "quick_over_full": 1 / 3}
 
 
+#: Rounds of the command-line figures: each round runs every command once (cold caches), so that
+#: a slow spell of the shared machine affects all commands alike; the figures are the medians.
+ROUNDS = 3
+
+
 def command_line(quick: bool) -> dict:
+    rounds = 1 if quick else ROUNDS
+    runs = {"reproduce_wall_s": [], "calibrate_wall_s": [], "stability_wall_s": []}
     with tempfile.TemporaryDirectory() as tmp:
         def cache(name):
             return _env(MEMJAX_CACHE_DIR=str(Path(tmp) / name))
 
-        env = cache("cache")
-        if quick:
-            cold = _quick_reproduce(Path(tmp) / "r1", env)
-            warm = _quick_reproduce(Path(tmp) / "r2", env)
-        else:
-            cold = _command(["reproduce", "--out", str(Path(tmp) / "r1"), "--no-progress"], env)
-            warm = _command(["reproduce", "--out", str(Path(tmp) / "r2"), "--no-progress"], env)
         steps = "3" if quick else "60"
-        calib = _command(["calibrate", "--out", str(Path(tmp) / "c"), "--steps", steps,
-                          "--no-progress"], env)
-        result = {"reproduce_wall_s": cold, "reproduce_warm_wall_s": warm,
-                  "calibrate_wall_s": calib, "calibrate_steps": int(steps), "quick": quick}
+        warm = None
+        for r in range(rounds):
+            env = cache(f"cache{r}")
+            if quick:
+                runs["reproduce_wall_s"].append(_quick_reproduce(Path(tmp) / f"r{r}", env))
+            else:
+                runs["reproduce_wall_s"].append(_command(
+                    ["reproduce", "--out", str(Path(tmp) / f"r{r}"), "--no-progress"], env))
+            if warm is None:  # again, with the cache the first run left
+                warm = (_quick_reproduce(Path(tmp) / "rw", env) if quick else _command(
+                    ["reproduce", "--out", str(Path(tmp) / "rw"), "--no-progress"], env))
+            runs["calibrate_wall_s"].append(_command(
+                ["calibrate", "--out", str(Path(tmp) / f"c{r}"), "--steps", steps,
+                 "--no-progress"], cache(f"cache_calibrate{r}")))
+            if not quick:
+                runs["stability_wall_s"].append(_command(
+                    ["stability", "--out", str(Path(tmp) / f"s{r}"), "--no-progress"],
+                    cache(f"cache_stability{r}")))
+        result = {k: float(np.median(v)) for k, v in runs.items() if v}
+        result.update(reproduce_warm_wall_s=warm, calibrate_steps=int(steps), quick=quick,
+                      rounds=rounds, runs={k: v for k, v in runs.items() if v})
         if not quick:
-            result["reproduce_quick_wall_s"] = _quick_reproduce(Path(tmp) / "r3",
+            result["reproduce_quick_wall_s"] = _quick_reproduce(Path(tmp) / "rq",
                                                                 cache("cache_quick"))
-            result["quick_over_full"] = result["reproduce_quick_wall_s"] / cold
-            result["stability_wall_s"] = _command(
-                ["stability", "--out", str(Path(tmp) / "s"), "--no-progress"],
-                cache("cache_stability"))
+            result["quick_over_full"] = (result["reproduce_quick_wall_s"]
+                                         / result["reproduce_wall_s"])
             result["targets"] = {k: {"target": t, "measured": result[k],
                                      "met": bool(result[k] <= t)}
                                  for k, t in TARGETS.items()}
