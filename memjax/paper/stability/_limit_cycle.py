@@ -147,7 +147,7 @@ def _placed(params, speeds, theta0):
     pad = -len(speeds) % len(devices)
     mesh = Mesh(np.array(devices), ("runs",))
     batch = jax.vmap(params.with_speed)(jnp.asarray(np.append(speeds, [speeds[-1]] * pad)))
-    start = jnp.asarray(np.append(theta0, [theta0[-1]] * pad))
+    start = np.append(theta0, [theta0[-1]] * pad)
     return (*jax.device_put((batch, start), NamedSharding(mesh, PartitionSpec("runs"))), mesh)
 
 

@@ -26,6 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from memjax.engine.internal import is_concrete
 from memjax.models import shimmy
 from memjax.studies.stability import (
     Linearization,
@@ -184,8 +185,7 @@ def stability_map(params: shimmy.ShimmyParams, speeds, values,
     """
     # Concrete grids are laid out on the host (eager jax.numpy would compile a program per
     # operation); under a trace (e.g. inside jax.jit) with jax.numpy.
-    traced = any(isinstance(a, jax.core.Tracer) for a in jax.tree.leaves((params, speeds,
-                                                                          values)))
+    traced = not is_concrete(*jax.tree.leaves((params, speeds, values)))
     xp = jnp if traced else np
     speeds, values = xp.asarray(speeds, float), xp.asarray(values, float)
     grid_v, grid_x = (g.ravel() for g in xp.meshgrid(speeds, values, indexing="ij"))
